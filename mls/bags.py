@@ -24,11 +24,12 @@ from rosbags.typesys import Stores, get_typestore
 
 from mls import contract
 from mls.contract import Durability, Qos, Reliability
+from mls.errors import MlsError
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 
-class BagError(Exception):
+class BagError(MlsError):
     """A bag cannot be opened, read or written; the message names the bag (and topic)."""
 
 

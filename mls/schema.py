@@ -15,6 +15,8 @@ from typing import Any, Callable
 
 import yaml
 
+from mls.errors import MlsError
+
 #: Unit suffixes the project uses in key names; a key stem with another suffix is a unit error.
 UNIT_SUFFIXES = (
     "m", "mm", "cm", "km", "deg", "rad", "s", "ms", "us", "ns", "hz", "khz", "mps", "m_s",
@@ -25,7 +27,7 @@ UNIT_SUFFIXES = (
 _MISSING = object()
 
 
-class SchemaError(ValueError):
+class SchemaError(MlsError, ValueError):
     """A YAML document does not match its schema; the message names the file and key."""
 
 
