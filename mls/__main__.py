@@ -1,0 +1,5 @@
+import sys
+
+from mls.cli import main
+
+sys.exit(main())

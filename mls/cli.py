@@ -1,0 +1,76 @@
+"""mls: acquisition and georeferencing for a backpack mobile laser scanner.
+
+One entry point, one subcommand per task. Each subcommand lives in its own module, which exposes
+``add_arguments(parser)`` and ``run(args) -> int``; the first line of that module's docstring is
+its one-line help and the rest its description. Errors a user can act on (MlsError) print as one
+line with exit code 2; set MLS_DEBUG=1 to see tracebacks.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+
+from mls.errors import MlsError
+
+#: (subcommand, module). Only subcommands that work are listed.
+COMMANDS: list[tuple[str, str]] = [
+    ("demo", "mls.demo"),
+    ("simulate", "mls_sim.command"),
+]
+
+
+def _doc_parts(module) -> tuple[str, str]:
+    doc = (module.__doc__ or "").strip()
+    first, _, rest = doc.partition("\n")
+    return first.strip(), rest.strip()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    top_help, top_desc = _doc_parts(sys.modules[__name__])
+    parser = argparse.ArgumentParser(
+        prog="mls", description=top_help + "\n\n" + top_desc,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Run 'mls <command> --help' for the inputs, outputs and units of each command.")
+    sub = parser.add_subparsers(dest="command", metavar="<command>")
+    for name, modname in COMMANDS:
+        module = importlib.import_module(modname)
+        short, desc = _doc_parts(module)
+        p = sub.add_parser(name, help=short, description=(short + "\n\n" + desc).strip(),
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "_run", None):
+        parser.print_help()
+        return 2
+    debug = os.environ.get("MLS_DEBUG") not in (None, "", "0")
+    try:
+        return int(args._run(args) or 0)
+    except MlsError as exc:
+        if debug:
+            raise
+        print(f"mls {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"mls {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+    except Exception as exc:  # a bug, not a user error: still one line unless debugging
+        if debug:
+            raise
+        print(f"mls {args.command}: internal error: {type(exc).__name__}: {exc} "
+              "(run with MLS_DEBUG=1 for the traceback, and please report it)", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
