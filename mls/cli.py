@@ -16,8 +16,9 @@ from mls.errors import MlsError
 
 #: (subcommand, module). Only subcommands that work are listed.
 COMMANDS: list[tuple[str, str]] = [
-    ("demo", "mls.demo"),
-    ("simulate", "mls_sim.command"),
+    ("record", "mls.record"),
+    ("replay", "mls.replay"),
+    ("bag", "mls.bag_command"),
 ]
 
 
@@ -35,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Run 'mls <command> --help' for the inputs, outputs and units of each command.")
     sub = parser.add_subparsers(dest="command", metavar="<command>")
     for name, modname in COMMANDS:
-        module = importlib.import_module(modname)
+        module = importlib.import_module(modname)  # a broken command module is a bug: let it raise
         short, desc = _doc_parts(module)
         p = sub.add_parser(name, help=short, description=(short + "\n\n" + desc).strip(),
                            formatter_class=argparse.RawDescriptionHelpFormatter)
