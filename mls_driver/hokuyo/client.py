@@ -273,27 +273,20 @@ class HokuyoClient:
         while True:
             raw, t_rx = self._next_response(max(p.read_timeout_s, 0.1))
             try:
-                r = scip.split_response(raw)
-                if r.echo[:13] != self._stream_cmd[:13] or len(r.echo) < 15:
-                    self.counters["echo_mismatch"] += 1
-                    continue
-                if r.status in scip.SKIP_STATUSES:
-                    self.counters["status_0m"] += 1
-                    continue
-                if r.status != "99":
-                    if r.status == "00" and not r.lines:    # the ack of a (re)started stream
-                        continue
+                data = scip.decode_stream_scan(raw, self._stream_cmd, p.publish_intensity, nsteps)
+            except scip.ScipError as exc:
+                self.last_error = str(exc)
+                if exc.kind == "status":
                     self.counters["status_errors"] += 1
-                    self.last_error = f"status {r.status}"
                     self._consecutive_errors += 1
                     if self._consecutive_errors >= p.error_limit:
                         self._restart_stream()
                     continue
-                data = scip.decode_scan(r, p.publish_intensity, nsteps)
-            except scip.ScipError as exc:
-                key = {"checksum": "checksum_errors", "truncated": "truncated"}.get(exc.kind, "format_errors")
+                key = {"checksum": "checksum_errors", "truncated": "truncated", "echo": "echo_mismatch",
+                       "unstable": "status_0m"}.get(exc.kind, "format_errors")
                 self.counters[key] += 1
-                self.last_error = str(exc)
+                continue
+            if data is None:            # the ack of a (re)started stream
                 continue
             self._consecutive_errors = 0
             self.counters["scans"] += 1

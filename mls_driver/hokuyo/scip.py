@@ -237,6 +237,23 @@ def decode_scan(r: Response, with_intensity: bool, expected_steps: int | None = 
     return ScanData(timer, vals, None, r.echo)
 
 
+def decode_stream_scan(raw: bytes, stream_cmd: bytes, with_intensity: bool, expected_steps: int) -> ScanData | None:
+    """One response of an MD/ME stream -> ScanData, or None for the stream's ack (status 00).
+
+    Checks the echo (first 13 chars = the command without the scan count), the status (99; '0M'
+    raises kind='unstable'; others kind='status'), every sum and the number of values."""
+    r = split_response(raw)
+    if len(r.echo) < 15 or r.echo[:13] != stream_cmd[:13]:
+        raise ScipError(f"SCIP: echo {r.echo[:20]!r} is not the stream's {stream_cmd[:13]!r}", "echo")
+    if r.status in SKIP_STATUSES:
+        raise ScipError(f"SCIP: stream status {r.status} (sensor unstable)", "unstable", r.status)
+    if r.status != "99":
+        if r.status == "00" and not r.lines:
+            return None
+        raise ScipError(f"SCIP: stream status {r.status}", "status", r.status)
+    return decode_scan(r, with_intensity, expected_steps)
+
+
 def md_command(start: int, end: int, cluster: int = 1, skip: int = 0, nscans: int = 0,
                intensity: bool = False, tag: str | None = None) -> bytes:
     """The MD (or ME) request line without LF: MDsssseeeeccinn[;tag]."""
@@ -296,8 +313,13 @@ class ResponseSplitter:
         self._buf = bytearray()
         self.max_bytes = max_bytes
         self.overflows = 0
+        self._cr = False
 
     def feed(self, data: bytes) -> list[bytes]:
+        if self._cr and data[:1] == b"\n":      # CRLF split across two reads
+            data = data[1:]
+        if data:
+            self._cr = data[-1:] == b"\r"
         if b"\r" in data:
             data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
         self._buf += data

@@ -385,18 +385,19 @@ class HokuyoDevice:
         if s.remaining is not None and s.remaining <= 0:
             self.stream = None
         drop = self.faults.take("drop")
-        if self.faults.take("status_0m"):
+        fault = "" if drop else next((f for f in ("status_0m", "bad_checksum", "truncated") if self.faults.take(f)), "")
+        if fault == "status_0m":
             return echo + b"\n" + scip.status_line("0M") + b"\n\n", drop
         payload = self._scan_payload(k, s.start, s.end, s.cluster, s.intensity)
         block = scip.data_block(payload)
-        if self.faults.take("bad_checksum"):
+        if fault == "bad_checksum":
             lines = block.split(b"\n")
             j = min(3, len(lines) - 2)
             ln = bytearray(lines[j])
             ln[-1] = 0x30 + ((ln[-1] - 0x30 + 1) & 0x3F)
             lines[j] = bytes(ln)
             block = b"\n".join(lines)
-        if self.faults.take("truncated"):
+        elif fault == "truncated":
             lines = block.split(b"\n")
             block = b"\n".join(lines[: max(1, len(lines) // 2)]) + b"\n"
         out = echo + b"\n" + scip.status_line("99") + b"\n" + self._ts_line(k) + b"\n" + block + b"\n"
@@ -430,7 +431,7 @@ class HokuyoEmulator:
         self._wlock = threading.Lock()
         self.connections = 0
         self.scans_sent = 0
-        self.sent_rotations: list[int] = []
+        self.sent: list[tuple[int, int]] = []      # (rotation, 24-bit timer) of each streamed scan
 
     def start(self) -> "HokuyoEmulator":
         try:
@@ -557,12 +558,12 @@ class HokuyoEmulator:
                 if self.device.stream is None or self.device.stream.next_k != k:
                     continue
                 data, drop = self.device.scan_response()
+                self.sent.append((k, self.timing.scan_timer_ms(k)))
                 try:
                     conn.sendall(data)
                 except OSError:
                     return
             self.scans_sent += 1
-            self.sent_rotations.append(k)
             if drop:
                 self._close(conn)
                 return
