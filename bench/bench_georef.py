@@ -1,0 +1,100 @@
+"""Throughput of the georeferencing core on one core (plain script, prints figures and ratios).
+
+    .venv/bin/python bench/bench_georef.py [--seconds 60] [--block-scans 30]
+
+Synthetic input: a 100 Hz trajectory of a walk (gait bobbing and sway) and full Hokuyo scans
+(1081 steps, 40 Hz, 30 % no return). Measured stages, per kept point:
+- equation: per-return time, pose interpolation (linear + slerp) and x_map = p + R(Δ + R_s^b x_s);
+- scan->points: the same from the raw (S, 1081) ranges (flattening, per-step time and angle);
+- +filters: range/intensity/edge filters on top;
+- +sigma: the per-point propagated sigma on top.
+The scanner makes 43,240 points per second; the ratio says how many times faster than real time.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from mls.earth import MapOrigin  # noqa: E402
+from mls.trajectory import Trajectory  # noqa: E402
+from mls_georef.calibration import load_calibration, default_calibration_path  # noqa: E402
+from mls_georef.filters import batch_keep_mask  # noqa: E402
+from mls_georef.georef import PoseTable, ScanBatch, georeference_returns, returns_from_batch  # noqa: E402
+from mls_georef.params import georef_params  # noqa: E402
+from mls_georef.uncertainty import point_sigma  # noqa: E402
+
+SCANNER_PPS = 43_240
+
+
+def synthetic(seconds: float, seed: int = 1):
+    rng = np.random.default_rng(seed)
+    m = int(seconds * 100) + 3
+    t0 = 1_700_000_000 * 10**9
+    t_ns = t0 + np.arange(m, dtype=np.int64) * 10_000_000
+    tt = np.arange(m) * 0.01
+    pos = np.stack([1.2 * tt, 0.1 * np.sin(0.2 * tt), 1.5 + 0.03 * np.sin(2 * np.pi * 2 * tt)], -1)
+    rpy = np.stack([0.05 * np.sin(2 * np.pi * tt), 0.05 * np.sin(2 * np.pi * tt + 1), 0.3 * np.sin(0.05 * tt)], -1)
+    traj = Trajectory(t_ns, MapOrigin(48.1, 11.5, 500.0), pos, Rotation.from_euler("xyz", rpy),
+                      np.tile(np.diag([1e-4, 1e-4, 4e-4]), (m, 1, 1)), np.tile(np.eye(3) * 3e-6, (m, 1, 1)))
+    s = int(seconds * 40)
+    stamps = t0 + 7_000_000 + np.arange(s, dtype=np.int64) * 25_000_000
+    ranges = rng.uniform(0.5, 30.0, (s, 1081)).astype(np.float32)
+    ranges[rng.random((s, 1081)) < 0.3] = np.nan
+    inten = rng.uniform(500, 5000, (s, 1081)).astype(np.float32)
+    return traj, stamps, ranges, inten
+
+
+def run(stage: str, pt, cal, params, stamps, ranges, inten, block: int) -> tuple[int, float]:
+    n_tot = 0
+    t_eq = 0.0
+    t0 = time.perf_counter()
+    for a in range(0, len(stamps), block):
+        b = ScanBatch(stamps[a:a + block], ranges[a:a + block], inten[a:a + block])
+        keep = None
+        if stage in ("filters", "sigma"):
+            keep, _ = batch_keep_mask(b, params, cal)
+        ret = returns_from_batch(b, keep)
+        te = time.perf_counter()
+        xyz, lev = georeference_returns(ret, pt, cal, return_lever=True)
+        t_eq += time.perf_counter() - te
+        if stage == "sigma":
+            point_sigma(ret, pt, cal, params.noise, lever_map=lev)
+        n_tot += len(ret)
+    return n_tot, (t_eq if stage == "equation" else time.perf_counter() - t0)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=60.0, help="seconds of synthetic data (default 60)")
+    ap.add_argument("--block-scans", type=int, default=30, help="scans per block (default 30)")
+    args = ap.parse_args()
+    cal = load_calibration(default_calibration_path())
+    params = georef_params()
+    traj, stamps, ranges, inten = synthetic(args.seconds)
+    t0 = time.perf_counter()
+    pt = PoseTable.from_trajectory(traj)
+    t_table = time.perf_counter() - t0
+    print(f"input: {args.seconds:.0f} s of data, {len(stamps)} scans, {len(traj)} poses "
+          f"(pose table built in {t_table * 1e3:.1f} ms)")
+    for stage, label in (("equation", "equation (time, slerp, x = p + R(Δ + R_s^b x_s))"),
+                         ("points", "scan -> points (flatten + equation)"),
+                         ("filters", "scan -> filtered points"),
+                         ("sigma", "scan -> filtered points + sigma")):
+        best = None
+        for _ in range(3):
+            n, dt = run(stage, pt, cal, params, stamps, ranges, inten, args.block_scans)
+            best = dt if best is None else min(best, dt)
+        pps = n / best
+        print(f"{label:52s} {pps / 1e6:6.2f} M points/s  = {pps / SCANNER_PPS:7.1f} x the scanner's "
+              f"{SCANNER_PPS:,} points/s  ({n:,} points in {best:.3f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
