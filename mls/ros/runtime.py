@@ -117,13 +117,25 @@ class StopFlag:
 
 
 def run_node(factory: Callable[[], Node], argv: list[str] | None = None, *,
-             spin_timeout_s: float = 0.05, on_tick: Callable[[Node], None] | None = None) -> int:
+             spin_timeout_s: float = 0.05, on_tick: Callable[[Node], None] | None = None,
+             check_params: tuple[str, list] | None = None) -> int:
     """Run one node until SIGINT/SIGTERM, then shut down cleanly. Returns the exit code.
 
-    A node that cannot start because of a user error (MlsError, e.g. a bad parameter file) prints
-    one line and returns 2."""
+    ``check_params`` = (node name, Param list): --params-file sections for that node are checked
+    first. A node that cannot start because of a user error (MlsError, e.g. a bad parameter file)
+    prints one line and returns 2."""
+    args = ros_argv(argv)
+    if check_params is not None:
+        from mls.ros.params import check_params_file, params_files
+
+        try:
+            for f in params_files(args):
+                check_params_file(f, *check_params)
+        except MlsError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
     stop = StopFlag().install()
-    rclpy.init(args=ros_argv(argv), signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     ex = SingleThreadedExecutor()
     code = 0
