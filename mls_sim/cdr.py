@@ -1,0 +1,57 @@
+"""Fast CDR encoding of many messages of one fixed layout (the simulator's high-rate topics).
+
+A template message is serialized once by rosbags with sentinel values in the slots that vary
+(stamp, float64 fields); the sentinels' byte offsets are found in the CDR bytes, and N messages are
+then a tiled byte array with the columns written in place. The bytes are identical to what
+``mls.bags.serialize`` gives for the same values (a test checks this).
+"""
+from __future__ import annotations
+
+import struct
+from typing import Any
+
+import numpy as np
+
+from mls.bags import serialize
+
+_SEC, _NSEC = 0x1234_5678, 0x1ABC_DEF0
+
+
+def sentinel(k: int) -> float:
+    """A float64 unlikely to occur in a message by chance (distinct per slot k)."""
+    return (k + 1) * 1.234567890123e-200
+
+
+class CdrTemplate:
+    """``CdrTemplate(build, msgtype, slots)``: build(stamp_ns, values) makes a message whose slots
+    (names in ``slots``) hold the given values; encode() fills N messages at once."""
+
+    def __init__(self, build, msgtype: str, slots: list[str]) -> None:
+        self.slots = list(slots)
+        vals = {name: sentinel(k) for k, name in enumerate(self.slots)}
+        raw = serialize(build(_SEC * 1_000_000_000 + _NSEC, vals), msgtype)
+        self.raw = np.frombuffer(raw, np.uint8).copy()
+        self.stamp_off = self._find(raw, struct.pack("<iI", _SEC, _NSEC), "stamp")
+        self.off = {name: self._find(raw, struct.pack("<d", vals[name]), name) for name in self.slots}
+        self.msgtype = msgtype
+
+    @staticmethod
+    def _find(raw: bytes, pat: bytes, what: str) -> int:
+        i = raw.find(pat)
+        if i < 0 or raw.find(pat, i + 1) >= 0:
+            raise AssertionError(f"CDR template: slot {what} not found exactly once")
+        return i
+
+    def encode(self, t_ns, columns: dict[str, Any]) -> list[bytes]:
+        t = np.asarray(t_ns, np.int64)
+        n = len(t)
+        buf = np.tile(self.raw, (n, 1))
+        sec, nsec = np.divmod(t, 1_000_000_000)
+        so = self.stamp_off
+        buf[:, so:so + 4] = sec.astype("<i4").view(np.uint8).reshape(n, 4)
+        buf[:, so + 4:so + 8] = nsec.astype("<u4").view(np.uint8).reshape(n, 4)
+        for name in self.slots:
+            o = self.off[name]
+            col = np.ascontiguousarray(np.broadcast_to(np.asarray(columns[name], "<f8"), (n,)))
+            buf[:, o:o + 8] = col.view(np.uint8).reshape(n, 8)
+        return [row.tobytes() for row in buf]
