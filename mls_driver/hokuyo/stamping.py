@@ -144,11 +144,10 @@ class ScanStamper:
         if edge is not None and dist < period_ns / 3:
             self._misses = 0
             return edge.time_ns, MODE_SCS
-        last = self.edges[-1]
-        if pred > last.time_ns:        # edge not received yet: extrapolate by whole rotations
-            n = round((pred - last.time_ns) / period_ns)
-            if n <= 3:
-                return int(last.time_ns + n * period_ns), MODE_SCS_EXTRAPOLATED
+        if edge is not None:      # its edge was lost or is not received yet: whole rotations from the nearest
+            n = round((pred - edge.time_ns) / period_ns)
+            if abs(n) <= 3 and abs(pred - edge.time_ns - n * period_ns) < period_ns / 3:
+                return int(round(edge.time_ns + n * period_ns)), MODE_SCS_EXTRAPOLATED
         self._misses += 1
         self.counters["pair_misses"] += 1
         if self._misses >= 5:
