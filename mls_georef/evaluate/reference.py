@@ -161,8 +161,9 @@ def scene_mesh(path: str | Path):
     """(vertices, faces, face kind labels or None) of a simulator scene YAML."""
     try:
         from mls_sim.scene import load_scene
-    except ImportError as exc:
-        raise EvalInputError(f"{path}: a scene reference needs mls_sim.scene ({exc})") from None
+    except Exception as exc:  # noqa: BLE001 - any failure to import the simulator is the same user story
+        raise EvalInputError(f"{path}: a scene reference needs mls_sim.scene, which does not import "
+                             f"({type(exc).__name__}: {exc})") from None
     scene = load_scene(path)
     mesh = scene.to_mesh()
     V, F = mesh[0], mesh[1]
