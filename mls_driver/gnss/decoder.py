@@ -53,6 +53,7 @@ class GnssDecoderConfig:
 class GnssCounters(FramerCounters):
     """Framer counters plus what decoding saw, for ``/diagnostics``."""
 
+    decoded: int = 0          # verified frames decoded (decoded + unknown + decode_errors = frames)
     unknown: int = 0          # verified frames of a message type without a decoder here
     decode_errors: int = 0    # verified frames whose content does not parse
     untimed: int = 0          # solutions dropped because their epoch could not be resolved
@@ -135,6 +136,7 @@ class GnssDecoder:
 
     # -- dispatch --------------------------------------------------------------------------
     def _frame(self, fr: Frame, out: list) -> None:
+        unknown = self.counters.unknown
         try:
             if fr.kind == NMEA:
                 self._nmea(fr.data, out)
@@ -146,6 +148,9 @@ class GnssDecoder:
                 self._ubx(fr.data, out)
         except Exception:  # noqa: BLE001 - a verified frame with unparsable content: count, drop
             self.counters.decode_errors += 1
+            return
+        if self.counters.unknown == unknown:
+            self.counters.decoded += 1
 
     def _emit(self, out: list, sol: Solution) -> None:
         c = self.counters

@@ -53,6 +53,15 @@ _U2 = struct.Struct("<H")
 _U4 = struct.Struct("<I")
 
 
+def _sync_prefix_len(buf: bytearray, pos: int, n: int) -> int:
+    """Length of a binary sync prefix at the very end of buf[pos:n] (0, 1 or 2)."""
+    if n - pos >= 2 and buf[n - 2] == 0xAA and buf[n - 1] == 0x44:
+        return 2
+    if n - pos >= 1 and buf[n - 1] in (0xAA, 0xB5):
+        return 1
+    return 0
+
+
 class Frame(NamedTuple):
     """One verified frame: its kind and its complete bytes (sync to checksum, line end included)."""
 
@@ -123,8 +132,10 @@ class GnssFramer:
         while pos < n:
             m = _SYNC.search(buf, pos)
             if m is None:
-                c.garbage_bytes += n - pos
-                pos = n
+                # keep a sync prefix split by the chunk boundary (B5 | AA | AA 44) unless final
+                keep = 0 if final else _sync_prefix_len(buf, pos, n)
+                c.garbage_bytes += n - pos - keep
+                pos = n - keep
                 break
             start = m.start()
             if start > pos:
