@@ -124,3 +124,15 @@ def test_bad_files_are_named_errors(tmp_path):
     (tmp_path / "bad.las").write_bytes(b"LASF" + b"\0" * 50)
     with pytest.raises(EvalInputError, match="bad.las"):
         read_cloud(tmp_path / "bad.las")
+
+
+def test_laz_is_read_when_a_backend_is_installed(tmp_path):
+    import laspy
+    if not laspy.LazBackend.detect_available():
+        pytest.skip("no LAZ backend (pip install lazrs)")
+    h = laspy.LasHeader(point_format=6, version="1.4")
+    h.offsets, h.scales = [0, 0, 0], [0.001, 0.001, 0.001]
+    las = laspy.LasData(h, points=laspy.ScaleAwarePointRecord.zeros(3, header=h))
+    las.x, las.y, las.z = np.array([1.0, 2, 3]), np.array([4.0, 5, 6]), np.array([7.0, 8, 9])
+    las.write(tmp_path / "c.laz")
+    assert read_cloud(tmp_path / "c.laz").xyz.tolist() == [[1, 4, 7], [2, 5, 8], [3, 6, 9]]
