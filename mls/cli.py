@@ -19,6 +19,7 @@ COMMANDS: list[tuple[str, str]] = [
     ("record", "mls.record"),
     ("replay", "mls.replay"),
     ("bag", "mls.bag_command"),
+    ("status", "mls.status"),
 ]
 
 
