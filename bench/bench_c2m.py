@@ -41,11 +41,8 @@ def make_case(n_grid: int, n_points: int, seed: int = 0):
     rng = np.random.default_rng(seed)
     x, y = rng.uniform(0.5, 99.5, n_points), rng.uniform(0.5, 99.5, n_points)
     # the point on the *mesh* (piecewise linear) below (x, y), then displaced vertically
-    m = TriangleMesh(V, F)
-    foot = np.column_stack([x, y, surface(x, y) + 10.0])
     z_mesh = _mesh_height(V, n_grid, x, y)
     P = np.column_stack([x, y, z_mesh + 0.003 + rng.normal(0.0, 0.005, n_points)])
-    del m, foot
     return V, F, P
 
 
@@ -83,7 +80,8 @@ def main() -> int:
     ap.add_argument("--k", type=int, default=8)
     a = ap.parse_args()
     V, F, P = make_case(a.grid, a.points)
-    print(f"case: {len(P):,} points, {len(F):,} triangles, {os.cpu_count()} CPU")
+    print(f"case: {len(P):,} points, {len(F):,} triangles, {os.cpu_count()} CPU, "
+          f"load average {os.getloadavg()[0]:.1f} (figures are only comparable on an idle machine)")
     best = np.inf
     for _ in range(a.repeat):
         t0 = time.perf_counter()

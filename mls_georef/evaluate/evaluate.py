@@ -39,7 +39,10 @@ TWO_PASS_ASSUMPTION = (
 @dataclass
 class EvaluationResult:
     """distance_m (N,) signed, NaN = no reference; xyz (N, 3) of the evaluated points; report: the
-    dict written to report.json; cloud: the input cloud (for the scalar-field output) or None."""
+    dict written to report.json; cloud: the input cloud (for the scalar-field output) or None;
+    label: per-point reference label (scene surface kind) or None; extra["reference_index"]: for a
+    two-pass evaluation, the index of the matched point of the other pass (-1: none), so per-point
+    sigmas of both passes can be combined into a predicted precision."""
 
     distance_m: np.ndarray
     xyz: np.ndarray
@@ -110,7 +113,10 @@ def evaluate_cloud(points_xyz: np.ndarray, reference: Any, clip: float | None = 
         }
     if control is not None:
         report["control"] = control_residuals(xyz, control, radius_m=control_radius_m)
-    return EvaluationResult(d, xyz, report, cloud, rd.label)
+    extra = {}
+    if rd.reference_index is not None:
+        extra["reference_index"] = rd.reference_index      # two-pass: the matched point of the other pass
+    return EvaluationResult(d, xyz, report, cloud, rd.label, extra)
 
 
 def _json_safe(o):

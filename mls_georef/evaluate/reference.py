@@ -39,11 +39,12 @@ from .io import Cloud, EvalInputError, is_bag, read_cloud, read_mesh, read_ply
 @dataclass
 class ReferenceDistances:
     """distance_m (N,) signed, NaN where no reference; label (N,) str per point or None (e.g. the
-    scene surface kind); closest_point (N, 3) or None."""
+    scene surface kind); closest_point (N, 3) or None; reference_index (N,) or None."""
 
     distance_m: np.ndarray
     label: np.ndarray | None = None
     closest_point: np.ndarray | None = None
+    reference_index: np.ndarray | None = None     # cloud "nearest": index of the matched reference point, -1 none
 
 
 class MeshReference:
@@ -124,6 +125,7 @@ class CloudReference:
     def signed_distance(self, points: np.ndarray, progress=None, chunk: int = 65536) -> ReferenceDistances:
         p = np.asarray(points, np.float64) - self.offset
         out = np.full(len(p), np.nan)
+        ref_idx = np.full(len(p), -1, np.int64) if self.method == "nearest" else None
         for i0 in range(0, len(p), chunk):
             pc = p[i0:i0 + chunk]
             if self.method == "plane":
@@ -151,10 +153,13 @@ class CloudReference:
                 dd[~good] = np.nan
                 d = np.full(len(pc), np.nan)
                 d[ok] = dd
+                ri = np.full(len(pc), -1, np.int64)
+                ri[np.nonzero(ok)[0][good]] = i1[ok][good]
+                ref_idx[i0:i0 + len(pc)] = ri
             out[i0:i0 + chunk] = d
             if progress is not None:
                 progress.update(min(len(p), i0 + chunk))
-        return ReferenceDistances(out)
+        return ReferenceDistances(out, reference_index=ref_idx)
 
 
 def scene_mesh(path: str | Path):
