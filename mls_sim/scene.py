@@ -404,9 +404,31 @@ class Scene:
         idx = np.flatnonzero(dist <= max_range)
         return list(idx[np.argsort(dist[idx], kind="stable")])   # nearest first: fewer candidates later
 
-    def raycast(self, origins, dirs, max_range: float = np.inf):
+    def _pack(self) -> None:
+        polys = [p for p in self.primitives if isinstance(p, _Polygon)]
+        cyls = [p for p in self.primitives if isinstance(p, _Cylinder)]
+        kmax = max([len(p.uv) for p in polys] + [3])
+        P = len(polys)
+        self._kind_index = {id(p): i for i, p in enumerate(polys)} | {id(p): i for i, p in enumerate(cyls)}
+        puv = np.zeros((P, kmax, 2))
+        pedge = np.zeros((P, kmax, 2))
+        for i, p in enumerate(polys):
+            puv[i, :len(p.uv)] = p.uv
+            pedge[i, :len(p.uv)] = p.edges
+        f = lambda a, shape: np.ascontiguousarray(np.array(a, float).reshape(shape))
+        self._packed = (
+            f([p.n for p in polys], (P, 3)), f([p.d0 for p in polys], (P,)), f([p.c for p in polys], (P, 3)),
+            f([p.u for p in polys], (P, 3)), f([p.v for p in polys], (P, 3)), puv, pedge,
+            np.array([len(p.uv) for p in polys], np.int64), np.array([p.sid for p in polys], np.int64),
+        ), (
+            f([[c.cx, c.cy] for c in cyls], (len(cyls), 2)), f([c.r for c in cyls], (len(cyls),)),
+            f([[c.z0, c.z1] for c in cyls], (len(cyls), 2)), np.array([c.sid for c in cyls], np.int64),
+        )
+
+    def raycast(self, origins, dirs, max_range: float = np.inf, engine: str = "numba"):
         """Nearest hit of each ray: (range (N,) [m], inf for none; surface_id (N,) int64, -1 none;
-        normal (N, 3) unit, facing the ray origin (zeros for none)). dirs must be unit vectors."""
+        normal (N, 3) unit, facing the ray origin (zeros for none)). dirs must be unit vectors.
+        engine 'numba' (compiled loop) or 'numpy' (the vectorized reference; same results)."""
         o = np.ascontiguousarray(origins, float).reshape(-1, 3)
         d = np.ascontiguousarray(dirs, float).reshape(-1, 3)
         n = len(o)
@@ -416,6 +438,18 @@ class Scene:
         if n == 0:
             return best, sid, nrm
         mr = float(max_range)
+        if engine == "numba":
+            from mls_sim._raycast_kernel import raycast_kernel
+
+            if not hasattr(self, "_packed"):
+                self._pack()
+            sel = self._cull(o, mr if math.isfinite(mr) else 1e300)
+            prims = [self.primitives[i] for i in sel]
+            pi = np.array([self._kind_index[id(p)] for p in prims if isinstance(p, _Polygon)], np.int64)
+            ci = np.array([self._kind_index[id(p)] for p in prims if isinstance(p, _Cylinder)], np.int64)
+            pk, ck = self._packed
+            raycast_kernel(o, d, mr if math.isfinite(mr) else np.inf, pi, *pk, ci, *ck, best, sid, nrm)
+            return best, sid, nrm
         O = tuple(np.ascontiguousarray(o[:, k]) for k in range(3))
         D = tuple(np.ascontiguousarray(d[:, k]) for k in range(3))
         for i in self._cull(o, mr if math.isfinite(mr) else 1e300):

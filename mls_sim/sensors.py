@@ -370,12 +370,14 @@ def range_sigma(d: np.ndarray, p: dict) -> np.ndarray:
 
 
 def scan_chunks(motion: TruthMotion, scene: Scene, p: dict, calib: dict, duration_s: float, seed: int,
-                noise: bool = True, scans_per_chunk: int = 40) -> Iterator[ScanChunk]:
+                noise: bool = True, scans_per_chunk: int = 40, every: int = 1) -> Iterator[ScanChunk]:
     """The Hokuyo UTM-30LX-EW: per rotation, 1081 steps, step i at t_scs + scs_phase_s + i P/1440,
     ray from the truth pose AT THAT TIME through the true calibration:
     origin = p(t) + R_b^map(t) Δ, dir = R_b^map(t) R_s^b (cos a_i, sin a_i, 0).
-    No return (NaN) beyond max range, below min range or beyond max incidence."""
+    No return (NaN) beyond max range, below min range or beyond max incidence.
+    ``every`` > 1 simulates only every n-th rotation (quick statistics; noise then differs)."""
     scs, P = scan_timing(p, duration_s)
+    scs = scs[::max(1, int(every))]
     a = step_angles()
     r_sb = boresight_matrix(*calib["boresight_deg"])
     dir_b = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], -1) @ r_sb.T      # (1081, 3) base_link

@@ -116,10 +116,13 @@ class Streams:
     compass: CompassStream
     timing: TimingStream
 
-    def scans(self, scans_per_chunk: int = 40, noise: bool = True):
+    noise: bool = True
+
+    def scans(self, scans_per_chunk: int = 40, every: int = 1):
+        """Scan chunks (mls_sim.sensors.ScanChunk) in time order; every: each n-th rotation only."""
         sc = self.scenario
         return scan_chunks(self.motion, self.scene, sc["hokuyo"], sc["calibration"], self.duration_s,
-                           sc["seed"], noise, scans_per_chunk)
+                           sc["seed"], self.noise, scans_per_chunk, every)
 
 
 def sensor_streams(scenario: Scenario | dict | str | Path | None = None, duration_s: float | None = None,
@@ -133,7 +136,7 @@ def sensor_streams(scenario: Scenario | dict | str | Path | None = None, duratio
     mag = mag_stream(motion, sc["magnetometer"], sc["timing"], dur, s, noise)
     fix, comp = gnss_streams(motion, sc["gnss"], dur, s, noise)
     tim = timing_stream(motion, sc["hokuyo"], sc["timing"], sc["leap_seconds"], dur, s, noise)
-    return Streams(sc, motion, sc.scene, dur, imu, mag, fix, comp, tim)
+    return Streams(sc, motion, sc.scene, dur, imu, mag, fix, comp, tim, noise)
 
 
 # --------------------------------------------------------------------------------------------- metadata
