@@ -16,7 +16,8 @@ Algorithm (pure numpy + scipy, exact, with a correctness certificate):
 3. Certificate: every point of a triangle T is within r of a sample of T, so
    dist(p, T) >= |p - s| - r for the nearest sample s of T. If the K-th sample distance
    d_K >= d* + r, no triangle outside the candidates can be closer: the answer is exact. Points that
-   fail are retried with 4·K, then with a ball query of radius d* + r, which is complete.
+   fail are retried with 4·K, 16·K, ... (up to 2048), then with a ball query of radius d* + r,
+   which is complete. All working arrays are bounded in size (far points never blow up memory).
 
 Sign (``sign="pseudo"``, default): the angle-weighted pseudo-normal of the closest *feature*
 (Bærentzen & Aanæs 2005): the triangle normal when the closest point is inside a face, the sum of the
@@ -55,7 +56,8 @@ class C2MResult:
 
     distance_m: signed distance (m), positive on the side the normal points to.
     closest_point: the closest point on the mesh, in the input frame (float64, offset restored).
-    triangle: index of the closest triangle; feature: FACE/VERT_*/EDGE_* code of the closest point.
+    triangle: index of the closest triangle; feature: FACE/VERT_*/EDGE_* code of the closest point;
+    exact: False where the search stopped at max_distance_m (distance is an upper bound there).
     """
 
     distance_m: np.ndarray
@@ -63,6 +65,7 @@ class C2MResult:
     triangle: np.ndarray
     feature: np.ndarray
     offset: np.ndarray
+    exact: np.ndarray | None = None
 
 
 class TriangleMesh:
@@ -254,12 +257,15 @@ class TriangleMesh:
         return tri[r, j], np.sqrt(d2[r, j])
 
     def distance(self, points: np.ndarray, sign: str = "pseudo", k: int = 8, chunk: int = 16384,
-                 workers: int | None = None, progress=None) -> C2MResult:
+                 workers: int | None = None, progress=None, max_distance_m: float | None = None) -> C2MResult:
         """Signed distances of points (N, 3) (same frame as the vertices, m) to the mesh.
 
         sign: "pseudo" (angle-weighted pseudo-normal, default) or "triangle" (CloudCompare's);
         k: first-pass candidates per point (a speed knob only: the result is exact for any k);
-        workers: threads (default: up to 2); progress: an object with update(points_done)."""
+        workers: threads (default: up to 2); progress: an object with update(points_done);
+        max_distance_m: points farther than this from the mesh stop the search early (their
+        distance is then an upper bound, >= max_distance_m, and ``exact`` is False); None = exact
+        everywhere (far points can be slow against very dense meshes)."""
         if sign not in ("pseudo", "triangle"):
             raise MeshError(f"sign must be 'pseudo' or 'triangle', not {sign!r}")
         pts = np.asarray(points, dtype=np.float64)
@@ -275,9 +281,11 @@ class TriangleMesh:
         workers = workers or min(2, os.cpu_count() or 1)
         k = int(max(1, min(k, len(self.samples))))
         best_tri = np.empty(n, np.int64)
+        best_exact = np.empty(n, bool)
+        max_d = np.inf if max_distance_m is None else float(max_distance_m)
 
         def work(i0: int) -> None:
-            best_tri[i0:i0 + chunk] = self._query_chunk(lp[i0:i0 + chunk], k)
+            best_tri[i0:i0 + chunk], best_exact[i0:i0 + chunk] = self._query_chunk(lp[i0:i0 + chunk], k, max_d)
 
         done = 0
         with ThreadPoolExecutor(max_workers=workers) as ex:
@@ -287,6 +295,8 @@ class TriangleMesh:
                     progress.update(min(n, done * chunk))
         tri = np.empty(n, np.int64)
         tri[order] = best_tri
+        exact = np.empty(n, bool)
+        exact[order] = best_exact
         s, t, reg = self._feature(local, tri)
         cp = self._a[tri] + s[:, None] * self._ab[tri] + t[:, None] * self._ac[tri]
         diff = local - cp
@@ -303,37 +313,83 @@ class TriangleMesh:
                 nrm[m] = self.edge_normal[ce[m, col]]
         side = np.einsum("ij,ij->i", diff, nrm)
         signed = np.where(side < 0, -dist, dist)
-        return C2MResult(signed, cp + self.offset, self.tri_index[tri], reg, self.offset.copy())
+        return C2MResult(signed, cp + self.offset, self.tri_index[tri], reg, self.offset.copy(), exact)
 
-    def _query_chunk(self, p: np.ndarray, k: int) -> np.ndarray:
-        """Index (into the kept triangles) of the exact closest triangle of each point p (local)."""
+    def _query_chunk(self, p: np.ndarray, k: int, max_d: float) -> tuple[np.ndarray, np.ndarray]:
+        """Closest kept triangle of each point p (local frame) and whether it is certified exact
+        (False only for points farther than max_d from the mesh)."""
         r = self.cover_radius
         ns = len(self.samples)
-        kq = min(k + 1, ns)
-        dk, ik = self.tree.query(p, k=kq, workers=1)
-        dk, ik = dk.reshape(len(p), -1), ik.reshape(len(p), -1)
-        kk = min(k, kq)
-        bt, bd = self._best(p, self.sample_owner[ik[:, :kk]])
-        bad = np.nonzero(dk[:, kk] < bd + r)[0] if kq > kk else np.zeros(0, np.int64)
-        if len(bad) and 4 * k + 1 <= ns:
-            k2 = 4 * k
-            dk2, ik2 = self.tree.query(p[bad], k=k2 + 1, workers=1)
-            t2, d2 = self._best(p[bad], self.sample_owner[ik2[:, :k2]])
-            bt[bad], bd[bad] = t2, d2
-            bad = bad[dk2[:, k2] < d2 + r]
-        if len(bad):
-            # complete fallback: every sample within d* + r (contains the true closest triangle)
-            lists = self.tree.query_ball_point(p[bad], bd[bad] + r, workers=1)
-            lens = np.array([len(x) for x in lists])
-            width = max(1, int(lens.max()))
-            idx = np.zeros((len(bad), width), np.int64)
-            valid = np.arange(width)[None, :] < lens[:, None]
-            if lens.sum():
-                idx[valid] = np.concatenate([np.asarray(x, np.int64) for x in lists])
-            t3, d3 = self._best(p[bad], self.sample_owner[idx], valid)
-            better = d3 < bd[bad]
-            bt[bad[better]] = t3[better]
-        return bt
+        bt = np.zeros(len(p), np.int64)
+        bd = np.full(len(p), np.inf)
+        exact = np.ones(len(p), bool)
+        todo = np.arange(len(p))
+        kk = k
+        while len(todo):
+            kq = min(kk + 1, ns)
+            ncand = min(kk, kq)
+            step = max(1, (1 << 20) // kq)                 # bound the (points x candidates) arrays
+            keep = []
+            for j0 in range(0, len(todo), step):
+                sub = todo[j0:j0 + step]
+                dk, ik = self.tree.query(p[sub], k=kq, workers=1)
+                dk, ik = dk.reshape(len(sub), -1), ik.reshape(len(sub), -1)
+                t, d = self._best(p[sub], self.sample_owner[ik[:, :ncand]])
+                better = d < bd[sub]
+                bt[sub[better]], bd[sub[better]] = t[better], d[better]
+                if kq == ncand:                            # every sample was a candidate
+                    continue
+                dkk = dk[:, ncand]
+                certified = dkk >= bd[sub] + r
+                far = (dkk >= max_d + r) & (bd[sub] > max_d)
+                exact[sub[far & ~certified]] = False
+                keep.append(sub[~certified & ~far])
+            todo = np.concatenate(keep) if keep else np.zeros(0, np.int64)
+            kk *= 4
+            if kk > 2048 or kk + 1 > ns:
+                break
+        for b0 in range(0, len(todo), 256):               # bounded Python lists per ball query
+            self._ball_fallback(p, todo[b0:b0 + 256], bt, bd, exact, max_d)
+        return bt, exact
+
+    def _ball_fallback(self, p, todo, bt, bd, exact, max_d) -> None:
+        """Complete search: every sample within min(d*, max_d) + r, in batches of bounded size."""
+        r = self.cover_radius
+        rad = np.minimum(bd[todo], max_d) + r
+        lists = self.tree.query_ball_point(p[todo], rad, workers=1)
+        lens = np.array([len(x) for x in lists])
+        order = np.argsort(lens, kind="stable")
+        lim = 1 << 21
+        i = 0
+        while i < len(order):
+            j = i + 1                                      # ascending lengths: the last one is the widest
+            while j < len(order) and (j + 1 - i) * int(lens[order[j]]) <= lim:
+                j += 1
+            sel = order[i:j]
+            width = max(1, int(lens[sel].max()))
+            idx = np.zeros((len(sel), width), np.int64)
+            valid = np.arange(width)[None, :] < lens[sel][:, None]
+            if lens[sel].sum():
+                idx[valid] = np.concatenate([np.asarray(lists[q], np.int64) for q in sel])
+            pts = todo[sel]
+            if len(sel) == 1 and width > (1 << 21):        # one point, a huge ball: stream it
+                tt, dd = self._stream_one(p[pts[0]], idx[0])
+                t3, d3 = np.array([tt]), np.array([dd])
+            else:
+                t3, d3 = self._best(p[pts], self.sample_owner[idx], valid)
+            better = d3 < bd[pts]
+            bt[pts[better]], bd[pts[better]] = t3[better], d3[better]
+            exact[pts[bd[pts] > max_d]] = False
+            i = j
+
+    def _stream_one(self, q: np.ndarray, idx: np.ndarray) -> tuple[int, float]:
+        best_t, best_d = 0, np.inf
+        for c0 in range(0, len(idx), 1 << 20):
+            tri = self.sample_owner[idx[c0:c0 + (1 << 20)]][None, :]
+            t, d = self._best(q[None, :], tri)
+            if d[0] < best_d:
+                best_t, best_d = int(t[0]), float(d[0])
+        return best_t, best_d
 
 
 def _spatial_order(p: np.ndarray, cell: float) -> np.ndarray:

@@ -72,6 +72,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sign", choices=("pseudo", "triangle"), default="pseudo",
                    help="sign at edges/vertices: angle-weighted pseudo-normal (default) or the closest "
                         "triangle's normal (CloudCompare)")
+    p.add_argument("--max-dist", type=float, metavar="M",
+                   help="mesh/scene: points farther than M from the reference count as 'no reference' "
+                        "(faster for far outliers; default: exact for every point)")
     p.add_argument("--fit-k", type=int, default=12, metavar="K", help="reference cloud: neighbours per fit (default 12)")
     p.add_argument("--fit-radius", type=float, default=0.5, metavar="M",
                    help="reference cloud: neighbours farther than this are ignored; fewer than 5 = no reference (default 0.5 m)")
@@ -100,13 +103,11 @@ def run(args: argparse.Namespace) -> int:
     for k, v in cloud.fields.items():
         if k.lower() == args.range_field.lower() or k.lower() == "scalar_" + args.range_field.lower():
             rng = np.asarray(v, np.float64)
-    cloud_kw = {}
-    if args.reference_kind in ("auto", "cloud"):
-        cloud_kw = dict(k=args.fit_k, radius_m=args.fit_radius,
-                        viewpoint=_triple(args.viewpoint, "--viewpoint") if args.viewpoint else None)
-    ref = load_reference(args.reference, kind=args.reference_kind, two_pass=args.two_pass, **cloud_kw)
-    if hasattr(ref, "sign"):
-        ref.sign = args.sign
+    if args.max_dist is not None and not args.max_dist > 0:
+        raise StatsError(f"--max-dist {args.max_dist}: a positive distance in metres expected")
+    ref = load_reference(args.reference, kind=args.reference_kind, two_pass=args.two_pass,
+                         sign=args.sign, max_distance_m=args.max_dist, k=args.fit_k, radius_m=args.fit_radius,
+                         viewpoint=_triple(args.viewpoint, "--viewpoint") if args.viewpoint else None)
     control = read_control(args.control) if args.control else None
     with Progress("distances", total=float(len(cloud.xyz)), unit="points") as prog:
         res = evaluate_cloud(cloud.xyz, ref, clip=args.clip, regions=regions, range_m=rng, range_bins=bins,

@@ -84,6 +84,9 @@ def evaluate_cloud(points_xyz: np.ndarray, reference: Any, clip: float | None = 
         "all": top,
         "points_in_cloud": int(len(xyz)),
         "no_reference_count": int(len(xyz) - n_ref),
+        "no_reference_note": "points without a reference surface near them (reference cloud: fewer than "
+                             "min_neighbours within radius_m; mesh: farther than max_distance_m if set); "
+                             "excluded from every figure",
         "reference": reference.describe(),
         "sign": "positive on the side the reference normal points to (counter-clockwise winding; outside solids, above ground)",
         "units": "m",

@@ -53,22 +53,27 @@ class MeshReference:
     kind = "mesh"
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray, face_label: np.ndarray | None = None,
-                 sign: str = "pseudo", source: str = "") -> None:
+                 sign: str = "pseudo", source: str = "", max_distance_m: float | None = None) -> None:
         self.mesh = TriangleMesh(vertices, faces)
         self.face_label = None if face_label is None else np.asarray(face_label)
         self.sign = sign
         self.source = source
+        self.max_distance_m = max_distance_m
 
     def describe(self) -> dict:
         return {"kind": self.kind, "source": self.source, "triangles": int(len(self.mesh.faces)),
                 "vertices": int(len(self.mesh.vertices)), "local_offset_m": self.mesh.offset.tolist(),
                 "sign": ("angle-weighted pseudo-normal of the closest feature (face/edge/vertex)"
-                         if self.sign == "pseudo" else "normal of the closest triangle (CloudCompare)")}
+                         if self.sign == "pseudo" else "normal of the closest triangle (CloudCompare)"),
+                "max_distance_m": self.max_distance_m}
 
     def signed_distance(self, points: np.ndarray, progress=None) -> ReferenceDistances:
-        r = self.mesh.distance(points, sign=self.sign, progress=progress)
+        r = self.mesh.distance(points, sign=self.sign, progress=progress, max_distance_m=self.max_distance_m)
         lab = None if self.face_label is None else self.face_label[r.triangle]
-        return ReferenceDistances(r.distance_m, lab, r.closest_point)
+        d = r.distance_m
+        if self.max_distance_m is not None:
+            d = np.where(r.exact & (np.abs(d) <= self.max_distance_m), d, np.nan)   # farther: no reference
+        return ReferenceDistances(d, lab, r.closest_point)
 
 
 def fit_planes(ref_local: np.ndarray, idx: np.ndarray, valid: np.ndarray):
@@ -180,10 +185,13 @@ def scene_mesh(path: str | Path):
     return np.asarray(V, np.float64), np.asarray(F, np.int64), label
 
 
-def load_reference(path: str | Path, kind: str = "auto", two_pass: bool = False, **cloud_kw):
+def load_reference(path: str | Path, kind: str = "auto", two_pass: bool = False, **kw):
     """A reference from a file: ``kind`` auto | mesh | cloud | scene. PLY with faces is a mesh,
     PLY without faces a cloud; .obj/.stl meshes; .las/.laz/bags clouds; .yaml/.yml scenes.
-    ``two_pass`` makes a cloud reference use the ``nearest`` method (see CloudReference)."""
+    ``two_pass`` makes a cloud reference use the ``nearest`` method (see CloudReference).
+    Keyword options go to the reference built: sign, max_distance_m (meshes); k, radius_m,
+    min_neighbours, viewpoint, method (clouds); the others' options are ignored."""
+    cloud_kw = dict(kw)
     path = Path(path)
     if not path.exists():
         raise EvalInputError(f"{path}: no such reference file")
@@ -202,12 +210,14 @@ def load_reference(path: str | Path, kind: str = "auto", two_pass: bool = False,
             raise EvalInputError(f"{path}: unknown reference kind {ext!r} (mesh PLY/OBJ/STL, cloud PLY/LAS/LAZ/bag, scene YAML)")
     if two_pass and kind != "cloud":
         raise EvalInputError(f"{path}: two-pass mode needs the other pass as a point cloud, not a {kind}")
+    mesh_kw = {k: cloud_kw.pop(k) for k in ("max_distance_m", "sign") if k in cloud_kw}
     if kind == "scene":
         V, F, lab = scene_mesh(path)
-        return MeshReference(V, F, lab, source=str(path))
+        return MeshReference(V, F, lab, source=str(path), **mesh_kw)
     if kind == "mesh":
         V, F = read_mesh(path)
-        return MeshReference(V, F, source=str(path))
+        return MeshReference(V, F, source=str(path), **mesh_kw)
+    cloud_kw = {k: v for k, v in cloud_kw.items() if k in ("k", "radius_m", "min_neighbours", "viewpoint", "method")}
     if kind == "cloud":
         c: Cloud = read_cloud(path)
         return CloudReference(c.xyz, method="nearest" if two_pass else cloud_kw.pop("method", "plane"),

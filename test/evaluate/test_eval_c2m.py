@@ -141,3 +141,18 @@ def test_bad_meshes_are_named_errors():
         TriangleMesh(V, np.array([[0, 1, 1]]))
     with pytest.raises(MeshError, match=r"\(N, 3\)"):
         TriangleMesh(V, np.array([[0, 1, 2]])).distance(np.zeros((4, 2)))
+
+
+def test_max_distance_stops_early_only_for_far_points():
+    V, F = box_mesh()
+    rng = np.random.default_rng(17)
+    P = rng.uniform([-30, -30, -30], [50, 40, 40], (3000, 3))
+    mesh = TriangleMesh(V, F)
+    full = mesh.distance(P)
+    capped = mesh.distance(P, max_distance_m=2.0)
+    near = np.abs(full.distance_m) <= 2.0
+    assert np.all(full.exact) and np.all(capped.exact[near]) and not np.all(capped.exact)
+    ex = capped.exact
+    assert np.array_equal(capped.distance_m[ex], full.distance_m[ex])
+    assert np.all(np.abs(capped.distance_m[~ex]) >= np.maximum(2.0, np.abs(full.distance_m[~ex])))  # upper bound
+    assert np.abs(full.distance_m - box_sdf(P)).max() < 1e-9

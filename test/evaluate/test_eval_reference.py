@@ -59,6 +59,9 @@ def test_reference_cloud_without_overlap_is_counted_not_guessed():
     assert res.report["count"] == 1 and res.report["no_reference_count"] == 1
     with pytest.raises(EvalInputError):
         evaluate_cloud(pts, MeshReference(*box_mesh()), two_pass=True)
+    far = evaluate_cloud(np.array([[10.0, 5, 8.01], [10, 5, 30]]), MeshReference(*box_mesh(), max_distance_m=1.0))
+    assert far.report["count"] == 1 and far.report["no_reference_count"] == 1
+    assert far.report["mean_m"] == pytest.approx(0.01)
 
 
 def test_control_point_residuals_on_known_offsets(tmp_path):
