@@ -30,8 +30,9 @@ from scipy.special import chdtri
 from mls.earth import MapOrigin, radii
 from mls.errors import MlsError
 from mls_fusion import kernels as K
+from mls_fusion import models as M
 from mls_fusion.params import FusionParams
-from mls_fusion.state import dcm_bn, make_state
+from mls_fusion.state import make_state
 
 NX, NE, NW = K.NX, K.NE, K.NW
 _I21 = np.eye(NE)
@@ -726,38 +727,27 @@ class FusionFilter:
 
     def _apply(self, kind: str, payload) -> None:
         x = self.x
-        C = dcm_bn(x)
+        p = self.p
         if kind == "gnss":
             lat, lon, h, cov = payload
-            rm, rn = radii(x[0])
-            d = np.array([(lon - x[1]) * (rn + x[2]) * math.cos(x[0]), (lat - x[0]) * (rm + x[2]), h - x[2]])
-            ln = C @ self.p.lever_arm
-            H = np.zeros((3, NE))
-            H[:, 0:3] = np.eye(3)
-            H[:, 6:9] = -_skew(ln)
-            self._update("gnss", d - ln, H, cov, self._gate[3])
+            r, H = M.gnss_position(x, lat, lon, h, p.lever_arm)
+            self._update("gnss", r, H, cov, self._gate[3])
         elif kind == "baseline":
             b, cov = payload
-            bn = C @ self.p.baseline_body
-            H = np.zeros((3, NE))
-            H[:, 6:9] = -_skew(bn)
-            self._update("baseline", b - bn, H, cov, self._gate[3])
+            r, H = M.baseline_vector(x, b, p.baseline_body)
+            self._update("baseline", r, H, cov, self._gate[3])
         elif kind == "mag":
-            mn = C @ payload
-            hz = mn[0] ** 2 + mn[1] ** 2
-            if math.sqrt(hz) < self.p.mag_min_field:
+            r, H, hz = M.mag_heading(x, payload, p.declination)
+            if hz < p.mag_min_field:
                 self._count("mag_rejected_weak")
                 return
-            az = math.atan2(mn[0], mn[1])
-            r = (self.p.declination - az + math.pi) % (2 * math.pi) - math.pi
-            J = np.array([mn[1], -mn[0], 0.0]) / hz
-            H = np.zeros((1, NE))
-            H[0, 6:9] = J @ (-_skew(mn))
-            self._update("mag", np.array([r]), H, np.array([[self.p.mag_sigma**2]]), self._gate_mag)
+            self._update("mag", r, H, np.array([[p.mag_sigma**2]]), self._gate_mag)
         elif kind == "zupt":
-            H = np.zeros((3, NE))
-            H[:, 3:6] = np.eye(3)
-            self._update("zupt", -x[3:6], H, np.eye(3) * self.p.zupt_sigma**2, self._gate[3])
+            if float(np.linalg.norm(x[3:6])) > p.zupt_max_speed:
+                self._count("zupt_skipped_moving")
+                return
+            r, H = M.zero_velocity(x)
+            self._update("zupt", r, H, np.eye(3) * p.zupt_sigma**2, self._gate[3])
 
     # ------------------------------------------------------------------ outputs
     def _emit(self) -> None:

@@ -75,6 +75,7 @@ FUSION_SCHEMA: dict = {
         "gyro_max_deg_s": Field("float", default=1.5, min=0.0),
         "accel_std_max_m_s2": Field("float", default=0.08, min=0.0),
         "sigma_m_s": Field("float", default=0.01, min=1e-5),
+        "max_speed_m_s": Field("float", default=0.3, min=0.0, doc="no ZUPT while the estimate moves faster"),
         "period_s": Field("float", default=0.1, min=0.005),
     },
     "init": {
@@ -133,6 +134,7 @@ class FusionParams:
     zupt_gyro_max: float = math.radians(1.5)
     zupt_accel_std_max: float = 0.08
     zupt_sigma: float = 0.01
+    zupt_max_speed: float = 0.3
     zupt_period_ns: int = 100_000_000
     # init
     init_static_ns: int = 1_000_000_000
@@ -213,7 +215,8 @@ def params_from_system(system: SystemConfig | None, source: str | None = None) -
         mag_period_ns=_ns(f["mag"]["period_s"]),
         zupt_enabled=f["zupt"]["enabled"], zupt_window_ns=_ns(f["zupt"]["window_s"]),
         zupt_gyro_max=math.radians(f["zupt"]["gyro_max_deg_s"]), zupt_accel_std_max=f["zupt"]["accel_std_max_m_s2"],
-        zupt_sigma=f["zupt"]["sigma_m_s"], zupt_period_ns=_ns(f["zupt"]["period_s"]),
+        zupt_sigma=f["zupt"]["sigma_m_s"], zupt_max_speed=f["zupt"]["max_speed_m_s"],
+        zupt_period_ns=_ns(f["zupt"]["period_s"]),
         init_static_ns=_ns(f["init"]["static_s"]), init_walking_ns=_ns(f["init"]["walking_s"]),
         init_sigma_vel_static=f["init"]["sigma_vel_static_m_s"], init_sigma_vel_moving=f["init"]["sigma_vel_moving_m_s"],
         init_sigma_tilt_moving=math.radians(f["init"]["sigma_tilt_moving_deg"]),

@@ -62,3 +62,16 @@ def make_state(lat_rad: float, lon_rad: float, h_m: float, vel_enu, att: Rotatio
     x[10:13] = gyro_bias
     x[13:16] = accel_bias
     return x
+
+
+def difference(x1: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    """dx with x1 = x0 (+) dx to first order (one state each): the inverse of apply_correction."""
+    rm, rn = radii(x0[0])
+    dx = np.zeros(21)
+    dx[0] = (x1[1] - x0[1]) * (rn + x0[2]) * np.cos(x0[0])
+    dx[1] = (x1[0] - x0[0]) * (rm + x0[2])
+    dx[2] = x1[2] - x0[2]
+    dx[3:6] = x1[3:6] - x0[3:6]
+    dx[6:9] = (att_bn(x1)[0] * att_bn(x0)[0].inv()).as_rotvec()
+    dx[9:21] = x1[10:22] - x0[10:22]
+    return dx
