@@ -446,10 +446,7 @@ class FusionFilter:
 
     def _insert(self, kind: str, t: int, payload) -> bool:
         """Queue a measurement at its epoch; roll back and re-process when it is late."""
-        if self._nodes.n == 0:
-            return False
-        t_oldest = int(self._nodes.arr["t"][0])
-        if t <= t_oldest:
+        if self._nodes.n == 0 or t <= int(self._nodes.arr["t"][0]):
             self._count(f"{kind}_rejected_too_old")
             return False
         self._seq += 1
