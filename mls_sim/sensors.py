@@ -240,6 +240,16 @@ def gnss_streams(motion: TruthMotion, p: dict, duration_s: float, seed: int,
     return fix, comp
 
 
+def _wrap(a):
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def _nearest_zero(a, b):
+    """Of two angle solutions, the one nearer zero (the level branch)."""
+    a, b = _wrap(a), _wrap(b)
+    return np.where(np.abs(a) <= np.abs(b), a, b)
+
+
 def heading_angles(vec_enu: np.ndarray, b_body, sigma_m: float, unobs_sigma_rad: float):
     """The two body angles a baseline observes: R = Rz(yaw) Ry(pitch) Rx(roll) with the unobserved
     angle 0 such that R b̂ = v̂ (lateral baseline: roll and yaw; fore-aft: pitch and yaw).
@@ -257,7 +267,8 @@ def heading_angles(vec_enu: np.ndarray, b_body, sigma_m: float, unobs_sigma_rad:
     if lateral:
         r = math.hypot(bh[1], bh[2])
         dlt = math.atan2(bh[2], bh[1])
-        phi = np.arcsin(np.clip(v[:, 2] / r, -1, 1)) - dlt
+        asn = np.arcsin(np.clip(v[:, 2] / r, -1, 1))
+        phi = _nearest_zero(asn - dlt, np.pi - asn - dlt)
         cx = bh[0]
         cy = bh[1] * np.cos(phi) - bh[2] * np.sin(phi)
         rpy[:, 0] = phi
@@ -265,7 +276,8 @@ def heading_angles(vec_enu: np.ndarray, b_body, sigma_m: float, unobs_sigma_rad:
     else:
         r = math.hypot(bh[0], bh[2])
         dlt = math.atan2(bh[2], bh[0])
-        th = dlt - np.arcsin(np.clip(v[:, 2] / r, -1, 1))
+        asn = np.arcsin(np.clip(v[:, 2] / r, -1, 1))
+        th = _nearest_zero(dlt - asn, dlt - (np.pi - asn))
         cx = bh[0] * np.cos(th) + bh[2] * np.sin(th)
         cy = np.full(n, bh[1])
         rpy[:, 1] = th
