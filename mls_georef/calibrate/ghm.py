@@ -389,6 +389,7 @@ class AdjustmentResult:
     layout: Layout | None = None
     sensitivity: np.ndarray | None = None    # (P, 6) share of each plane in N_pp of the calibration
     design: dict | None = None               # dense A, M, group parts D of B Q Bᵀ, k (small problems)
+    l0: dict | None = None                   # adjusted observations per block (internal order), for restarts
 
     @property
     def sigma0_sq(self) -> float:
@@ -706,6 +707,7 @@ def _finish(prob, lay, blocks, x, factors, it, warnings, statistics, design=Fals
         raise AdjustmentError("non-finite result")
     res = AdjustmentResult(x, lay.names, Qxx, omega, f, it, max_mis, groups, obs, pps, tls,
                            dict(factors), warnings, lay, sens)
+    res.l0 = {blk.kind: blk.l0.copy() for blk in blocks}
     if keep:
         res.design = {"A": A_g, "M": M_g, "D": D_g, "k": k_g, "groups": gnames}
     return res

@@ -83,7 +83,7 @@ def estimate_variance_components(prob: CalibrationProblem, factors: dict[str, fl
         if all(abs(r - 1) < tol for r in ratios.values()) and max(forst, default=0) < 10 * tol:
             converged = True
             break
-        res = adjust(prob, f, x_start=x, check=False, design=True, **adjust_kw)
+        res = adjust(prob, f, x_start=x, l0_start=res.l0, check=False, design=True, **adjust_kw)
         x = res.x
     red = {g: s.redundancy for g, s in res.groups.items()}
     prec = vce_precision(res) if res.design is not None else \
