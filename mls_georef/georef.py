@@ -533,9 +533,12 @@ class Cloud:
                    cat("scan_stamp_ns"), cat("sigma"), origin, datum)
 
     def subset(self, mask: np.ndarray) -> "Cloud":
+        """The points where ``mask`` (bool or index array) selects; per-point extras follow."""
+        n = len(self)
+        extra = {k: (v[mask] if isinstance(v, np.ndarray) and len(v) == n else v) for k, v in self.extra.items()}
         return Cloud(self.xyz[mask], self.t_ns[mask], self.intensity[mask], self.scan_angle_deg[mask],
                      self.range_m[mask], self.step[mask], self.scan_stamp_ns[mask], self.sigma[mask],
-                     self.origin, self.datum, self.trajectory, dict(self.counts), self.damage, dict(self.extra))
+                     self.origin, self.datum, self.trajectory, dict(self.counts), self.damage, extra)
 
     def ecef(self) -> np.ndarray:
         return map_to_ecef(self.xyz, self.origin)

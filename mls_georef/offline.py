@@ -175,8 +175,15 @@ def georeference_bag(bag: str | Path | Bag, trajectory: Trajectory | PoseTable, 
                 for topic, t_rx, msg in b.messages(topics=topics):
                     if topic == contract.TRUTH_POINTS.name:
                         arr = cloud_to_array(msg)
+                        names = arr.dtype.names or ()
+                        if "step" not in names:
+                            want_truth = False
+                            continue
+                        extra = {k: np.asarray(arr[k]) for k in ("incidence", "surface_id", "range_true")
+                                 if k in names}
                         truth_map[stamp_ns(msg)] = (np.asarray(arr["step"], np.int64),
-                                                    np.stack([arr["x"], arr["y"], arr["z"]], -1).astype(float))
+                                                    np.stack([arr["x"], arr["y"], arr["z"]], -1).astype(float),
+                                                    extra)
                         continue
                     totals["scans"] += 1
                     if block and len(msg.ranges) != len(block[0].ranges):
@@ -203,33 +210,44 @@ def georeference_bag(bag: str | Path | Bag, trajectory: Trajectory | PoseTable, 
             raise OfflineError(f"{b.path}: no readable {contract.SCAN.name} message"
                                + (f" ({b.damage})" if b.damage else ""))
         if want_truth and truth_map:
-            cloud.extra["truth_error"] = _truth_errors(cloud, truth_map)
+            cloud.extra.update(_truth_match(cloud, truth_map))
         return cloud
     finally:
         if own:
             b.close()
 
 
-def _truth_errors(cloud: Cloud, truth_map: dict) -> np.ndarray:
-    """georeferenced − true point (N, 3), matched by scan stamp and step; NaN where unmatched."""
-    err = np.full((len(cloud), 3), np.nan)
-    if not len(cloud):
-        return err
+def _truth_match(cloud: Cloud, truth_map: dict) -> dict:
+    """Match the cloud's points to the true hit points by scan stamp and step.
+
+    Returns {'truth_error': georeferenced − true point (N, 3) [m], NaN where unmatched} and, when
+    /truth/points carries them, 'truth_incidence' [rad], 'truth_surface_id', 'truth_range' (N,)."""
+    n = len(cloud)
+    err = np.full((n, 3), np.nan)
+    extra: dict[str, np.ndarray] = {}
+    if not n:
+        return {"truth_error": err}
     order = np.argsort(cloud.scan_stamp_ns, kind="stable")
     stamps = cloud.scan_stamp_ns[order]
     bounds = np.flatnonzero(np.diff(stamps)) + 1
     for grp in np.split(order, bounds):
-        st = int(cloud.scan_stamp_ns[grp[0]])
-        tr = truth_map.get(st)
+        tr = truth_map.get(int(cloud.scan_stamp_ns[grp[0]]))
         if tr is None:
             continue
-        steps, xyz = tr
+        steps, xyz, fields = tr
         srt = np.argsort(steps)
-        pos = np.searchsorted(steps[srt], cloud.step[grp])
-        pos = np.clip(pos, 0, len(srt) - 1)
+        pos = np.clip(np.searchsorted(steps[srt], cloud.step[grp]), 0, len(srt) - 1)
         hit = steps[srt][pos] == cloud.step[grp]
-        err[grp[hit]] = cloud.xyz[grp[hit]] - xyz[srt][pos[hit]]
-    return err
+        sel = srt[pos[hit]]
+        err[grp[hit]] = cloud.xyz[grp[hit]] - xyz[sel]
+        for k, v in fields.items():
+            if k not in extra:
+                extra[k] = np.full(n, np.nan) if v.dtype.kind == "f" else np.full(n, -1, np.int64)
+            extra[k][grp[hit]] = v[sel]
+    out = {"truth_error": err}
+    for k, v in extra.items():
+        out["truth_" + ("range" if k == "range_true" else k)] = v
+    return out
 
 
 def truth_summary(cloud: Cloud, bins_m=(0.0, 2.0, 5.0, 10.0, 20.0, 30.0)) -> dict | None:
