@@ -77,20 +77,21 @@ def main() -> int:
     ap.add_argument("--points", type=int, default=1_000_000)
     ap.add_argument("--grid", type=int, default=224)
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--k", type=int, default=8)
+    ap.add_argument("--k", type=int, default=None, help="first-pass candidates (default: the mesh's auto value)")
     a = ap.parse_args()
     V, F, P = make_case(a.grid, a.points)
     print(f"case: {len(P):,} points, {len(F):,} triangles, {os.cpu_count()} CPU, "
           f"load average {os.getloadavg()[0]:.1f} (figures are only comparable on an idle machine)")
     best = np.inf
     for _ in range(a.repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         mesh = TriangleMesh(V, F)
         t1 = time.perf_counter()
         r = mesh.distance(P, k=a.k)
-        t2 = time.perf_counter()
+        t2, c2 = time.perf_counter(), time.process_time()
         best = min(best, t2 - t0)
-        print(f"  build {t1 - t0:.2f} s + query {t2 - t1:.2f} s = {t2 - t0:.2f} s")
+        print(f"  build {t1 - t0:.2f} s + query {t2 - t1:.2f} s = {t2 - t0:.2f} s wall, {c2 - c0:.2f} s CPU "
+              f"(k = {a.k or mesh.k_auto})")
     d = r.distance_m
     print(f"mls C2M: {best:.2f} s (best of {a.repeat}); ratio to CloudCompare 2.7 s wall: {best / CC_WALL_S:.2f}; "
           f"to Open3D 1.8 s: {best / OPEN3D_S:.2f}; target <= 3 s: {'PASS' if best <= 3.0 else 'FAIL'}")

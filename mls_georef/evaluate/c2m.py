@@ -178,6 +178,11 @@ class TriangleMesh:
         self.samples = np.concatenate(pts)
         self.sample_owner = np.concatenate(owner)
         self.cover_radius = float(np.max(rad / nsub)) * (1 + 1e-9) + 1e-12
+        # first-pass candidates: about 1.35 x the samples expected within the cover radius of a
+        # point on the surface (a speed knob only; measured best on the benchmark mesh)
+        area = 0.5 * float(np.sum(np.linalg.norm(np.cross(ab, ac), axis=1)))
+        per_ball = np.pi * self.cover_radius ** 2 * len(self.samples) / max(area, 1e-300)
+        self.k_auto = int(np.clip(np.ceil(1.35 * per_ball), 4, 32))
         self.tree = cKDTree(self.samples, balanced_tree=False, compact_nodes=False)
 
     # ------------------------------------------------------------------ exact distance
@@ -256,12 +261,13 @@ class TriangleMesh:
         r = np.arange(len(p))
         return tri[r, j], np.sqrt(d2[r, j])
 
-    def distance(self, points: np.ndarray, sign: str = "pseudo", k: int = 8, chunk: int = 16384,
+    def distance(self, points: np.ndarray, sign: str = "pseudo", k: int | None = None, chunk: int = 16384,
                  workers: int | None = None, progress=None, max_distance_m: float | None = None) -> C2MResult:
         """Signed distances of points (N, 3) (same frame as the vertices, m) to the mesh.
 
         sign: "pseudo" (angle-weighted pseudo-normal, default) or "triangle" (CloudCompare's);
-        k: first-pass candidates per point (a speed knob only: the result is exact for any k);
+        k: first-pass candidates per point (default: from the mesh's sample density; a speed knob
+        only: the result is exact for any k);
         workers: threads (default: up to 2); progress: an object with update(points_done);
         max_distance_m: points farther than this from the mesh stop the search early (their
         distance is then an upper bound, >= max_distance_m, and ``exact`` is False); None = exact
@@ -279,7 +285,7 @@ class TriangleMesh:
         order = _spatial_order(local, 4.0 * self.cover_radius)
         lp = local[order]
         workers = workers or min(2, os.cpu_count() or 1)
-        k = int(max(1, min(k, len(self.samples))))
+        k = int(max(1, min(k or self.k_auto, len(self.samples))))
         best_tri = np.empty(n, np.int64)
         best_exact = np.empty(n, bool)
         max_d = np.inf if max_distance_m is None else float(max_distance_m)
