@@ -243,9 +243,8 @@ class TriangleMesh:
         par = np.choose(which, [v, u, w])
         es = np.choose(which, [v, 1.0 - u, np.zeros_like(w)])
         et = np.choose(which, [np.zeros_like(v), u, w])
-        ends = np.array([[VERT_A, EDGE_AB, VERT_B], [VERT_B, EDGE_BC, VERT_C], [VERT_C, EDGE_CA, VERT_A]])
-        # CA is parametrised from a (w = 0) to c (w = 1)
-        ends[2] = [VERT_A, EDGE_CA, VERT_C]
+        # feature by edge and parameter (0, inside, 1): AB runs a->b, BC b->c, CA is parametrised a->c
+        ends = np.array([[VERT_A, EDGE_AB, VERT_B], [VERT_B, EDGE_BC, VERT_C], [VERT_A, EDGE_CA, VERT_C]])
         pos = np.where(par <= 0.0, 0, np.where(par >= 1.0, 2, 1))
         code = ends[which, pos]
         s_out = np.where(inside, s, es)

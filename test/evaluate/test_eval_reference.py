@@ -46,7 +46,7 @@ def test_two_pass_precision_matches_the_per_pass_sigma():
     j = res.extra["reference_index"]
     ok = j >= 0
     assert ok.mean() > 0.99 and np.all(np.linalg.norm(a[ok] - b[j[ok]], axis=1) < 0.5)
-    # a second pass moved by 1 cm along z shows as the mean difference (sign: A above B -> negative)
+    # a second pass 1 cm higher shows as the mean difference (A below B along the up normal: negative)
     res2 = evaluate_cloud(a, CloudReference(b + [0, 0, 0.01], method="nearest"), two_pass=True)
     assert res2.report["two_pass"]["mean_difference_m"] == pytest.approx(-0.01 / math.sqrt(1.0125), abs=5e-4)
 
