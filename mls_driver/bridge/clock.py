@@ -42,8 +42,8 @@ class ClockModel:
     """Bridge ticks -> GPS time. ``update_pps(...)``, ``ticks_to_time_ns(ticks)``, ``state()``."""
 
     def __init__(self, tick_hz: int = TICK_HZ, leap_seconds: int = DEFAULT_LEAP_SECONDS,
-                 pps_sigma_ns: float = 50.0, white_fm: float = 1e-9, rw_fm: float = 1e-26,
-                 initial_ppm_sigma: float = 100.0, gate_sigma: float = 6.0, gate_floor_ns: float = 5000.0,
+                 pps_sigma_ns: float = 50.0, white_fm: float = 1e-9, rw_fm: float = 1e-25,
+                 initial_ppm_sigma: float = 100.0, gate_sigma: float = 6.0, gate_floor_ns: float = 10_000.0,
                  reset_after: int = 4, lock_after: int = 3, holdover_after_s: float = 1.5) -> None:
         self.tick_hz = tick_hz
         self.tick_ns = NS / tick_hz
@@ -63,6 +63,7 @@ class ClockModel:
         self.last_seconds: int | None = None
         self.latest_ticks: int | None = None
         self._rejects: list[tuple[int, int]] = []
+        self._tag_mismatch: list[tuple[int, int]] = []
         self.last_innovation_ns = 0.0
         self.last_jump_ns = 0.0
         self.counters = {"pps": 0, "accepted": 0, "glitches": 0, "tag_errors": 0, "resets": 0,
@@ -110,12 +111,25 @@ class ClockModel:
         pred_ns = self.anchor_ns + d + xp[0] + d * xp[1]    # mapped GPS ns of this edge
         pred_s = round(pred_ns / NS)
         if not tag_valid or gps_seconds is None or abs(int(gps_seconds) * NS - pred_ns) > 0.4 * NS:
+            self.counters["tag_errors"] += 1
+            if tag_valid and gps_seconds is not None:
+                self._tag_mismatch.append((ticks, int(gps_seconds)))
+                self._rejects = self._tag_mismatch
+                if len(self._tag_mismatch) >= self.reset_after and self._rejects_agree():
+                    y = self._rejects_rate_correction()
+                    self._init(ticks, int(gps_seconds) * NS)       # the ticks jumped (bridge restart)
+                    self.x[1], self.P[1, 1] = y, (0.05e-6) ** 2
+                    self._tag_mismatch = []
+                    self.counters["resets"] += 1
+                    self.last_seconds = int(gps_seconds)
+                    return "reset"
+                self._rejects = []
             if self.accepted >= self.lock_after and abs(pred_ns - pred_s * NS) < 0.1 * NS:
-                self.counters["tag_errors"] += 1
-                gps_seconds = pred_s                         # trust the ticks over a bad time tag
-            elif not tag_valid or gps_seconds is None:
-                self.counters["tag_errors"] += 1
+                gps_seconds = pred_s                         # trust the ticks over one bad time tag
+            else:
                 return "tag_error"
+        else:
+            self._tag_mismatch = []
         gps_seconds = int(gps_seconds)
         z = gps_seconds * NS - (self.anchor_ns + d)          # measured theta at this edge
         nu = z - xp[0]
@@ -124,7 +138,10 @@ class ClockModel:
             self.counters["glitches"] += 1
             self._rejects.append((ticks, gps_seconds))
             if len(self._rejects) >= self.reset_after and self._rejects_agree():
+                y = self._rejects_rate_correction()
                 self._init(ticks, gps_seconds * NS)
+                self.x[1] = y
+                self.P[1, 1] = (0.05e-6) ** 2
                 self.counters["resets"] += 1
                 self.last_seconds = gps_seconds
                 return "reset"
@@ -162,6 +179,13 @@ class ClockModel:
         b, a = np.polyfit(t, s, 1)
         return float(np.max(np.abs(s - (a + b * t)))) < 20_000
 
+    def _rejects_rate_correction(self) -> float:
+        """y from a line through the rejected PPS (ticks -> GPS ns)."""
+        r = self._rejects[-self.reset_after:]
+        t = np.array([(k - r[0][0]) * self.tick_ns for k, _ in r])
+        s = np.array([(sec - r[0][1]) * NS for _, sec in r], float)
+        return float(np.polyfit(t, s, 1)[0] - 1.0)
+
     # ------------------------------------------------------------------ mapping
     def note_ticks(self, ticks: int) -> None:
         """Tell the model the latest tick seen (any frame), for the lock/hold-over state."""
@@ -195,6 +219,11 @@ class ClockModel:
     def drift_ppm(self) -> float:
         """Estimated frequency error of the bridge oscillator, ppm (+ = ticks run fast)."""
         return float((1.0 / (1.0 + self.x[1]) - 1.0) * 1e6)
+
+    @property
+    def usable(self) -> bool:
+        """True once two PPS fixed the frequency (before that a 20 ppm oscillator is 20 µs/s off)."""
+        return self.anchor_ticks is not None and self.accepted >= 2
 
     def state(self, ticks: int | None = None) -> str:
         if self.anchor_ticks is None:

@@ -9,7 +9,9 @@ Per the contract an IMU sample carries the MEAN angular rate (rad/s) and specifi
 +g on z when level) over its sample interval, i.e. delta angle / dt and delta velocity / dt, and
 is stamped at the END of the interval (its data-ready tick mapped by the clock model) minus the
 filter delay ``imu.latency_s``. dt is the mapped time between consecutive data-ready ticks
-(consecutive SEQ_CNT), else the nominal sample period.
+(consecutive SEQ_CNT), smoothed by an exponential average (time constant ``dt_smoothing``
+samples; the tick quantisation of 100 ns would otherwise put 2e-5 of noise on every mean), else
+the nominal sample period.
 
 Axes: the raw sensor axes are rotated into base_link with R = Rz(yaw) Ry(pitch) Rx(roll) of
 ``imu.mounting_rpy_deg`` (v_base = R · v_sensor); the magnetometer likewise with
@@ -18,6 +20,7 @@ overflow and the sample is dropped (counted).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,11 +63,14 @@ class ImuSample:
 class ImuConverter:
     """``convert(event, clock) -> ImuSample``; ``counters`` for /diagnostics."""
 
-    def __init__(self, mounting_rpy_deg=(0.0, 0.0, 0.0), latency_s: float = 0.0, rate_hz: float = 200.0) -> None:
+    def __init__(self, mounting_rpy_deg=(0.0, 0.0, 0.0), latency_s: float = 0.0, rate_hz: float = 200.0,
+                 dt_smoothing: float = 50.0) -> None:
         self.R = mounting_matrix(mounting_rpy_deg)
         self.latency_ns = int(round(latency_s * 1e9))
         self.nominal_dt = 1.0 / rate_hz
         self._last: tuple[int, int] | None = None      # (seq, ticks)
+        self._dt: float | None = None                   # smoothed interval, s
+        self.alpha = 1.0 / dt_smoothing
         self.counters = {"samples": 0, "seq_gaps": 0, "dt_out_of_range": 0, "error_flags": 0}
 
     def convert(self, ev: ImuRawEvent, clock: ClockModel) -> ImuSample:
@@ -75,11 +81,13 @@ class ImuConverter:
             if (ev.seq_cnt - seq0) & 0xFFFF == 1:
                 d = (clock.ticks_to_gps_ns(ev.ticks) - clock.ticks_to_gps_ns(ticks0)) * 1e-9
                 if 0.5 * self.nominal_dt < d < 1.5 * self.nominal_dt:
-                    dt = d
+                    self._dt = d if self._dt is None else self._dt + self.alpha * (d - self._dt)
+                    dt = self._dt
                 else:
                     self.counters["dt_out_of_range"] += 1
             else:
                 self.counters["seq_gaps"] += 1
+                dt = self._dt or self.nominal_dt
         self._last = (ev.seq_cnt, ev.ticks)
         if ev.sys_e_flag:
             self.counters["error_flags"] += 1
@@ -98,11 +106,11 @@ def encode_adis(gyro_rad_s, accel_m_s2, dt_s: float) -> dict:
     specific force (m/s²) over dt -> the 32-bit register values of gyro, accel, delta angle and
     delta velocity (rounded, saturated to int32)."""
     def q(v, lsb):
-        return tuple(int(x) for x in np.clip(np.round(np.asarray(v, float) / lsb), -2 ** 31, 2 ** 31 - 1))
-    g = np.asarray(gyro_rad_s, float)
-    a = np.asarray(accel_m_s2, float)
-    return {"gyro": q(np.rad2deg(g), GYRO_DPS_PER_LSB32), "accel": q(a / G0, ACCEL_G_PER_LSB32),
-            "dang": q(np.rad2deg(g) * dt_s, DANG_DEG_PER_LSB32), "dvel": q(a * dt_s, DVEL_MS_PER_LSB32)}
+        return tuple(max(-2 ** 31, min(2 ** 31 - 1, int(round(x / lsb)))) for x in v)
+    g = [math.degrees(float(x)) for x in gyro_rad_s]
+    a = [float(x) for x in accel_m_s2]
+    return {"gyro": q(g, GYRO_DPS_PER_LSB32), "accel": q([x / G0 for x in a], ACCEL_G_PER_LSB32),
+            "dang": q([x * dt_s for x in g], DANG_DEG_PER_LSB32), "dvel": q([x * dt_s for x in a], DVEL_MS_PER_LSB32)}
 
 
 class MagConverter:
