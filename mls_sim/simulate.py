@@ -340,3 +340,28 @@ def simulate(scenario: Scenario | dict | str | Path | None = None, out: str | Pa
                      scans.sum_range / scans.n_ret if scans.n_ret else float("nan"),
                      scans.n_ret / scans.n_steps if scans.n_steps else 0.0,
                      time.monotonic() - t_start, sc["seed"], sc)
+
+
+# --------------------------------------------------------------------------------------------- from a bag
+def scenario_from_bag(bag_path: str | Path) -> Scenario:
+    """The resolved scenario a simulated bag was made from (its custom_data mls.scenario)."""
+    from mls.bags import BagError, open_bag
+    from mls_sim.scenario import parse_scenario
+
+    with open_bag(bag_path) as bag:
+        text = bag.custom_data.get(contract.META_SCENARIO)
+    if text is None:
+        raise BagError(f"{bag_path}: not a simulated bag (no {contract.META_SCENARIO} in its metadata)")
+    return parse_scenario(text, f"{bag_path}: {contract.META_SCENARIO}")
+
+
+def motion_from_bag(bag_path: str | Path) -> TruthMotion:
+    """The exact truth motion of a simulated bag (evaluate at any stamp, with derivatives)."""
+    return truth_motion(scenario_from_bag(bag_path))
+
+
+def truth_from_bag(bag_path: str | Path, t_ns=None) -> Trajectory:
+    """The truth of a simulated bag as mls.trajectory.Trajectory (default: its 200 Hz grid)."""
+    sc = scenario_from_bag(bag_path)
+    motion = truth_motion(sc)
+    return motion.trajectory(truth_stamps(sc, motion, sc["output"]["truth_rate_hz"]) if t_ns is None else t_ns)
