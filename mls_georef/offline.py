@@ -342,3 +342,82 @@ def write_truth_figure(cloud: Cloud, path: str | Path) -> None:
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+# --------------------------------------------------------------------------------------------
+# Inputs for `mls process` (lookup order of the contract) and truth helpers
+# --------------------------------------------------------------------------------------------
+def resolve_calibration(flag: str | Path | None = None, system: Any = None,
+                        bag: Bag | None = None) -> tuple[Calibration, str]:
+    """The calibration in the contract's lookup order: the ``--calibration`` flag, then the
+    ``calibration`` path of the system YAML in use, then the bag's ``mls.calibration`` metadata,
+    else an :class:`OfflineError` naming what is missing. Returns (calibration, where it came from)."""
+    from mls_georef.calibration import load_calibration, parse_calibration
+
+    if flag is not None:
+        return load_calibration(flag), str(flag)
+    path = getattr(system, "calibration_path", None) if system is not None else None
+    if path is not None:
+        return load_calibration(path), str(path)
+    if bag is not None and contract.META_CALIBRATION in bag.custom_data:
+        src = f"{bag.path} (metadata {contract.META_CALIBRATION})"
+        return parse_calibration(bag.custom_data[contract.META_CALIBRATION], src), src
+    raise OfflineError("no calibration: give --calibration CALIB.yaml, set 'calibration' in the system YAML, "
+                       f"or use a bag whose metadata holds {contract.META_CALIBRATION}")
+
+
+def truth_trajectory_from_bag(bag: Bag, origin: MapOrigin) -> Trajectory | None:
+    """/truth/odometry of a simulated bag as a Trajectory (base_link in map, R_b^map), or None."""
+    from mls.trajectory import from_odometry_messages
+
+    if contract.TRUTH_ODOMETRY.name not in bag.topics:
+        return None
+    t, p, q = [], [], []
+    for _, _, m in bag.messages(topics=[contract.TRUTH_ODOMETRY.name]):
+        t.append(stamp_ns(m))
+        pp, oo = m.pose.pose.position, m.pose.pose.orientation
+        p.append([pp.x, pp.y, pp.z])
+        q.append([oo.x, oo.y, oo.z, oo.w])
+    if not t:
+        return None
+    t_arr = np.array(t, np.int64)
+    t_arr, idx = np.unique(t_arr, return_index=True)
+    return from_odometry_messages(t_arr, np.array(p)[idx], np.array(q)[idx], origin, "truth")
+
+
+def _stats(x: np.ndarray) -> dict:
+    a = np.abs(x)
+    return {"points": int(len(x)), "mean_m": float(np.mean(x)), "median_m": float(np.median(x)),
+            "rms_m": float(np.sqrt(np.mean(x**2))), "p95_abs_m": float(np.percentile(a, 95))}
+
+
+def scene_distance_summary(cloud: Cloud, scene: Any, max_points: int = 2_000_000, seed: int = 0) -> dict:
+    """Signed distance of the points to the true scene surfaces (``scene.distance(points)`` of
+    mls_sim): mean, median, RMS, p95 of |d| [m], overall and per surface kind. At most
+    ``max_points`` (a fixed random subset) are evaluated."""
+    n = len(cloud)
+    idx = np.arange(n)
+    if n > max_points:
+        idx = np.sort(np.random.default_rng(seed).choice(n, max_points, replace=False))
+    if not len(idx):
+        return {"points": 0}
+    dist, sid = scene.distance(cloud.xyz[idx])
+    out = _stats(dist)
+    out["evaluated_of"] = int(n)
+    kinds = scene.kinds() if hasattr(scene, "kinds") else None
+    if kinds is not None and len(kinds):
+        k = kinds[np.clip(sid, 0, len(kinds) - 1)]
+        out["by_kind"] = {str(kind): _stats(dist[k == kind]) for kind in np.unique(k) if (k == kind).sum() >= 10}
+    return out
+
+
+def scene_from_bag(bag: Bag) -> Any | None:
+    """The simulator's scene from the bag metadata (``mls.scene``), or None (no scene, no mls_sim)."""
+    text = bag.custom_data.get(contract.META_SCENE)
+    if not text:
+        return None
+    try:
+        from mls_sim.scene import scene_from_yaml
+    except ImportError:  # pragma: no cover - the simulator is part of the package
+        return None
+    return scene_from_yaml(text, f"{bag.path} (metadata {contract.META_SCENE})")

@@ -165,3 +165,26 @@ def test_pose_table_from_odometry_messages(motion, calibration):
     np.testing.assert_allclose(p1, p2, atol=1e-12)
     assert (r1 * r2.inv()).magnitude().max() < 1e-12
     np.testing.assert_allclose(pt.cov_att, cov[:, 3:, 3:])
+
+
+def test_calibration_lookup_order(tmp_path, motion, calibration):
+    from mls.bags import open_bag
+    from mls.config import system_from_dict
+    from mls_georef.calibration import Calibration, dump_calibration
+    from mls_georef.offline import resolve_calibration
+
+    other = Calibration(np.array([0.1, 0.2, 0.3]), np.array([1.0, 2.0, 3.0]))
+    meta = Calibration(np.array([0.3, 0.2, 0.1]), np.array([3.0, 2.0, 1.0]))
+    dump_calibration(other, tmp_path / "flag.yaml")
+    with BagWriter(tmp_path / "b", custom_data={contract.META_CALIBRATION: dump_calibration(meta)}) as bag:
+        bag.add_topic(contract.SCAN)
+    b = open_bag(tmp_path / "b")
+    sysc = system_from_dict({"gnss": {"antenna_lever_arm_m": [0, 0, 0.5], "baseline_body_m": [0, 0.9, 0]},
+                             "calibration": str(tmp_path / "flag.yaml")})
+    bare = system_from_dict({"gnss": {"antenna_lever_arm_m": [0, 0, 0.5], "baseline_body_m": [0, 0.9, 0]}})
+    assert resolve_calibration(tmp_path / "flag.yaml", bare, b)[0].boresight_deg.tolist() == [1.0, 2.0, 3.0]
+    assert resolve_calibration(None, sysc, b)[1] == str(tmp_path / "flag.yaml")
+    cal, src = resolve_calibration(None, bare, b)
+    assert cal.boresight_deg.tolist() == [3.0, 2.0, 1.0] and contract.META_CALIBRATION in src
+    with pytest.raises(OfflineError, match="--calibration"):
+        resolve_calibration(None, bare, None)

@@ -12,9 +12,10 @@ from mls import contract  # noqa: E402
 from mls.bags import open_bag  # noqa: E402
 from mls.earth import MapOrigin  # noqa: E402
 from mls.messages import stamp_ns  # noqa: E402
-from mls.trajectory import Trajectory, from_odometry_messages  # noqa: E402
+from mls.trajectory import Trajectory  # noqa: E402
 from mls_georef.calibration import parse_calibration  # noqa: E402
-from mls_georef.offline import georeference_bag, truth_summary  # noqa: E402
+from mls_georef.offline import (georeference_bag, scene_distance_summary, scene_from_bag,  # noqa: E402
+                                truth_summary, truth_trajectory_from_bag)
 from mls_georef.params import georef_params  # noqa: E402
 
 
@@ -32,13 +33,10 @@ def sim_bag(tmp_path_factory):
     bag = open_bag(out)
     cd = bag.custom_data
     origin = MapOrigin(**yaml.safe_load(cd[contract.META_MAP_ORIGIN]))
-    t, p, q = [], [], []
-    for _, _, m in bag.messages(topics=[contract.TRUTH_ODOMETRY.name]):
-        t.append(stamp_ns(m))
-        p.append([m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z])
-        o = m.pose.pose.orientation
-        q.append([o.x, o.y, o.z, o.w])
-    truth = from_odometry_messages(np.array(t), np.array(p), np.array(q), origin, "truth")
+    truth = truth_trajectory_from_bag(bag, origin)
+    # the same as reading /truth/odometry by hand
+    m0 = next(iter(bag.messages(topics=[contract.TRUTH_ODOMETRY.name])))[2]
+    assert truth.t_ns[0] == stamp_ns(m0) and truth.pos_map[0, 0] == m0.pose.pose.position.x
     bag.close()
     return {"path": out, "custom": cd, "truth": truth, "origin": origin,
             "cal": parse_calibration(cd[contract.META_TRUTH_CALIBRATION], "mls.truth_calibration"),
@@ -123,3 +121,15 @@ def test_sigma_consistent_with_true_errors(sim_bag):
     assert len(cons["bins"]) >= 3
     for b in cons["bins"]:
         assert 0.8 <= b["ratio"] <= 1.25, b
+
+
+def test_scene_distance_summary(sim_bag):
+    bag = open_bag(sim_bag["path"])
+    scene = scene_from_bag(bag)
+    bag.close()
+    cloud = georeference_bag(sim_bag["path"], sim_bag["truth"], sim_bag["cal"], progress=False)
+    summ = scene_distance_summary(cloud, scene, max_points=60_000)
+    assert summ["points"] == 60_000 and summ["evaluated_of"] == len(cloud)
+    # true trajectory: only the range noise (5 mm along the beam, projected on the normals)
+    assert summ["rms_m"] < 0.005 and abs(summ["mean_m"]) < 3e-4
+    assert "ground" in summ["by_kind"] and summ["by_kind"]["ground"]["rms_m"] < 0.005

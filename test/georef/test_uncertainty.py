@@ -39,25 +39,23 @@ def _setup(seed=0):
 
 
 def _monte_carlo(cal, pt, noise, ret, m=6000, seed=1):
+    """m perturbed evaluations of the full nonlinear equation for every return (vectorized)."""
     rng = np.random.default_rng(seed)
     k, u = pt.locate(ret.t_ns)
-    p = pt.positions(k, u)
-    R = Rotation.from_quat(pt.quaternions(k, u))
-    cp, ca = pt.covariances(k, u)
     n = len(ret)
-    out = np.empty((m, n, 3))
-    Lc = np.linalg.cholesky(cal.covariance)
-    for s in range(m):
-        dc = Lc @ rng.standard_normal(6)
-        Rsb = Rotation.from_euler("xyz", cal.boresight_deg + np.degrees(dc[3:]), degrees=True)
-        d = ret.range_m + noise.range_sigma(ret.range_m) * rng.standard_normal(n)
-        a = ret.angle_rad + noise.angle_sigma_rad * rng.standard_normal(n)
-        xs = np.stack([d * np.cos(a), d * np.sin(a), np.zeros(n)], -1)
-        l = cal.lever_arm_m + dc[:3] + Rsb.apply(xs)
-        dp = np.einsum("nij,nj->ni", np.linalg.cholesky(cp), rng.standard_normal((n, 3)))
-        dth = np.einsum("nij,nj->ni", np.linalg.cholesky(ca), rng.standard_normal((n, 3)))
-        out[s] = p + dp + (Rotation.from_rotvec(dth) * R).apply(l)
-    return out
+    p = np.tile(pt.positions(k, u), (m, 1))
+    R = Rotation.from_quat(np.tile(pt.quaternions(k, u), (m, 1)))
+    cp, ca = pt.covariances(k, u)
+    dc = np.repeat(rng.standard_normal((m, 6)) @ np.linalg.cholesky(cal.covariance).T, n, axis=0)
+    Rsb = Rotation.from_euler("xyz", cal.boresight_deg + np.degrees(dc[:, 3:]), degrees=True)
+    d0, a0 = np.tile(ret.range_m, m), np.tile(ret.angle_rad, m)
+    d = d0 + noise.range_sigma(d0) * rng.standard_normal(m * n)
+    a = a0 + noise.angle_sigma_rad * rng.standard_normal(m * n)
+    xs = np.stack([d * np.cos(a), d * np.sin(a), np.zeros(m * n)], -1)
+    l = cal.lever_arm_m + dc[:, :3] + Rsb.apply(xs)
+    dp = np.einsum("nij,nj->ni", np.tile(np.linalg.cholesky(cp), (m, 1, 1)), rng.standard_normal((m * n, 3)))
+    dth = np.einsum("nij,nj->ni", np.tile(np.linalg.cholesky(ca), (m, 1, 1)), rng.standard_normal((m * n, 3)))
+    return (p + dp + (Rotation.from_rotvec(dth) * R).apply(l)).reshape(m, n, 3)
 
 
 def test_covariance_matches_monte_carlo_of_the_equation():
