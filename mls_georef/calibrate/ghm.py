@@ -475,7 +475,7 @@ def precheck(prob: CalibrationProblem, min_points: int = 3) -> None:
 
 
 def _rank_check(N: np.ndarray, C: np.ndarray, lay: Layout, prob: CalibrationProblem,
-                tol: float = 1e-11) -> list[str]:
+                tol: float = 1e-14) -> list[str]:
     """Rank/condition analysis of the normal matrix restricted to the constraint manifold.
     Raises a named error for a rank deficiency; returns warnings for weak directions."""
     names = lay.names
@@ -500,7 +500,7 @@ def _rank_check(N: np.ndarray, C: np.ndarray, lay: Layout, prob: CalibrationProb
             f"rank-deficient normal matrix ({max(bad.size, 1)} null direction(s)): not determinable "
             f"are the combinations of {'; '.join(described)}{why}")
     warn = []
-    for b in np.flatnonzero(lam < 1e-7 * lmax)[:3]:
+    for b in np.flatnonzero(lam < 1e-9 * lmax)[:3]:
         dirx = Z @ (vec[:, b] / scale)
         wgt = np.abs(dirx) * np.sqrt(np.clip(np.diag(N), 1e-300, None))
         wgt /= wgt.max()
@@ -535,14 +535,27 @@ def _accumulate(blocks, x, factors, u):
     return N, nv
 
 
-def _solve_bordered(N, C, rhs_n, rhs_c):
+def _bordered(N: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The bordered matrix [[N, Cᵀ], [C, 0]] symmetrically equilibrated: (S K S, S)."""
     u, c = N.shape[0], C.shape[0]
+    dn = np.sqrt(np.abs(np.diag(N)))
+    sx = 1.0 / np.where(dn > 0, dn, 1.0)
+    Cs = C * sx
+    nc = np.linalg.norm(Cs, axis=1) if c else np.zeros(0)
+    sc = 1.0 / np.where(nc > 0, nc, 1.0)
+    s = np.concatenate([sx, sc])
     K = np.zeros((u + c, u + c))
-    K[:u, :u] = N
-    K[:u, u:] = C.T
-    K[u:, :u] = C
-    sol = scipy.linalg.solve(K, np.concatenate([rhs_n, rhs_c]), assume_a="sym")
-    return sol[:u], K
+    K[:u, :u] = N * np.outer(sx, sx)
+    K[:u, u:] = (Cs * sc[:, None]).T
+    K[u:, :u] = Cs * sc[:, None]
+    return K, s
+
+
+def _solve_bordered(N, C, rhs_n, rhs_c):
+    u = N.shape[0]
+    K, s = _bordered(N, C)
+    sol = scipy.linalg.solve(K, s * np.concatenate([rhs_n, rhs_c]), assume_a="sym")
+    return (s * sol)[:u], K
 
 
 def initial_x(prob: CalibrationProblem) -> np.ndarray:
@@ -605,10 +618,9 @@ def _finish(prob, lay, blocks, x, factors, it, warnings, statistics, design=Fals
     u = lay.u
     N, _ = _accumulate(blocks, x, factors, u)
     C, _ = _constraints(x, lay)
-    K = np.zeros((u + C.shape[0],) * 2)
-    K[:u, :u], K[:u, u:], K[u:, :u] = N, C.T, C
+    K, sk = _bordered(N, C)
     try:
-        Kinv = scipy.linalg.inv(K)
+        Kinv = scipy.linalg.inv(K) * np.outer(sk, sk)
     except (np.linalg.LinAlgError, ValueError):
         _rank_check(N, C, lay, prob)
         raise AdjustmentError("normal matrix not invertible at the solution") from None
