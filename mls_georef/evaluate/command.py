@@ -29,7 +29,7 @@ Outputs (in DIR)
 
 Examples
   mls evaluate out/cloud.las --reference tls_mesh.ply -o eval/ --clip 0.05
-  mls evaluate out/cloud.las --reference config/scenarios/campus.yaml -o eval/ --clip 0.1 \\
+  mls evaluate out/cloud.las --reference scenario.yaml -o eval/ --clip 0.1 \\
       --region facade_n=10,40,60,45 --range-bins 0,5,10,20,30
   mls evaluate passA/cloud.las --reference passB/cloud.las --two-pass -o eval_ab/ --clip 0.05
   mls evaluate out/cloud.las --reference tls_mesh.ply --control checkpoints.csv -o eval/
