@@ -134,12 +134,14 @@ class FusionFilter:
         # measurements: sorted list of (t_ns, seq, kind, payload)
         self._meas: list = []
         self._seq = 0
+        self._seen: set = set()
+        self._cur_seq = 0
         self._last_epoch: dict[str, int] = {}
         self._last_mag_used: int | None = None
         # outputs
         self._emitted_to = -_BIG        # last grid time emitted
         self._outbox: list = []          # (t, x, P9) records not yet polled
-        self._published: dict[int, FusionOutput] = {}
+        self._orig_cache = None
         self._forward_t: list = []
         self._forward_x: list = []
         self._forward_P: list = []
@@ -652,6 +654,7 @@ class FusionFilter:
             self._node_here()
             j = ip
             while j < len(self._meas) and self._meas[j][0] == t_stop:
+                self._cur_seq = self._meas[j][2]
                 self._apply(self._meas[j][3], self._meas[j][4])
                 j += 1
             i = nodes.n - 1
@@ -687,39 +690,34 @@ class FusionFilter:
 
     # ------------------------------------------------------------------ updates
     def _update(self, kind: str, r: np.ndarray, H: np.ndarray, R: np.ndarray, gate: float) -> bool:
-        P = self.P
-        PHt = P @ H.T
-        S = H @ PHt + R
-        try:
-            L = np.linalg.cholesky(S)
-        except np.linalg.LinAlgError:
-            self._count(f"{kind}_rejected_singular")
+        """Gated update at the current node. Counters and NIS statistics count each measurement
+        once (its first application; re-processing after a late arrival repeats it silently)."""
+        first = self._cur_seq not in self._seen
+        if first:
+            self._seen.add(self._cur_seq)
+        P0 = self.P.copy()
+        dx = np.zeros(NE)
+        d2 = K.kf_update(self.x, self.P, np.ascontiguousarray(r, dtype=float), np.ascontiguousarray(H),
+                         np.ascontiguousarray(R, dtype=float), float(gate), dx)
+        if d2 == -1.0:
+            if first:
+                self._count(f"{kind}_rejected_singular")
             return False
-        y = np.linalg.solve(L, r)
-        d2 = float(y @ y)
-        if not math.isfinite(d2):
-            self._count(f"{kind}_rejected_nan")
+        if d2 < 0.0:
+            if first:
+                self._count(f"{kind}_rejected_gate")
             return False
-        st = self.nis.setdefault(kind, [0, 0.0, len(r)])
-        if d2 > gate:
-            self._count(f"{kind}_rejected_gate")
-            return False
-        st[0] += 1
-        st[1] += d2
-        Kt = np.linalg.solve(L.T, np.linalg.solve(L, PHt.T))  # K^T = S^-1 H P
-        Kg = Kt.T
-        dx = Kg @ r
-        IKH = _I21 - Kg @ H
-        Pn = IKH @ P @ IKH.T + Kg @ R @ Kg.T
-        self.P = 0.5 * (Pn + Pn.T)
-        K.apply_dx(self.x, dx)
+        if first:
+            st = self.nis.setdefault(kind, [0, 0.0, len(r)])
+            st[0] += 1
+            st[1] += d2
+            self._count(f"{kind}_used")
         nodes = self._nodes
         i = nodes.n - 1
         if not nodes.arr["upd"][i]:
-            nodes.arr["Pp"][i] = P
+            nodes.arr["Pp"][i] = P0
             nodes.arr["upd"][i] = True
         nodes.arr["dxu"][i] += dx
-        self._count(f"{kind}_used")
         return True
 
     def _apply(self, kind: str, payload) -> None:
@@ -736,12 +734,16 @@ class FusionFilter:
         elif kind == "mag":
             r, H, hz = M.mag_heading(x, payload, p.declination)
             if hz < p.mag_min_field:
-                self._count("mag_rejected_weak")
+                if self._cur_seq not in self._seen:
+                    self._seen.add(self._cur_seq)
+                    self._count("mag_rejected_weak")
                 return
             self._update("mag", r, H, np.array([[p.mag_sigma**2]]), self._gate_mag)
         elif kind == "zupt":
             if float(np.linalg.norm(x[3:6])) > p.zupt_max_speed:
-                self._count("zupt_skipped_moving")
+                if self._cur_seq not in self._seen:
+                    self._seen.add(self._cur_seq)
+                    self._count("zupt_skipped_moving")
                 return
             r, H = M.zero_velocity(x)
             self._update("zupt", r, H, np.eye(3) * p.zupt_sigma**2, self._gate[3])
@@ -786,6 +788,11 @@ class FusionFilter:
                           a["t"][idx], a["x"][idx])
         return xs, Ps[:, :9, :9]
 
+    def discard_outputs(self) -> int:
+        """Drop the unpolled outputs (offline runs read forward_records instead). Returns how many."""
+        n, self._outbox = len(self._outbox), []
+        return n
+
     def poll_outputs(self) -> list[FusionOutput]:
         """The grid outputs published since the last poll, oldest first."""
         recs, self._outbox = self._outbox, []
@@ -805,9 +812,14 @@ class FusionFilter:
         out = FusionOutput(t, lat, lon, h, x[3:6].copy(), q, P9[0:3, 0:3].copy(), P9[6:9, 6:9].copy(),
                            x[10:13].copy(), x[13:16].copy())
         if self.origin is not None:
-            out.pos_map = self.origin.geodetic_to_map(lat, lon, h).reshape(3)
-            rmap = Rotation.from_matrix(self.origin.r_n_to_map(lat, lon)) * Rotation.from_quat(q)
-            out.quat_bmap_xyzw = rmap.as_quat()
+            if self._orig_cache is None:
+                o = self.origin
+                self._orig_cache = (_ecef(math.radians(o.lat_deg), math.radians(o.lon_deg), o.h_m),
+                                    _r_ne(math.radians(o.lat_deg), math.radians(o.lon_deg)))
+            e0, r0 = self._orig_cache
+            rne = _r_ne(x[0], x[1])
+            out.pos_map = r0.T @ (_ecef(x[0], x[1], x[2]) - e0)
+            out.quat_bmap_xyzw = _quat_xyzw(r0.T @ rne @ _dcm(x))
         return out
 
     def forward_records(self):
@@ -844,6 +856,8 @@ class FusionFilter:
         t0 = int(a["t"][0]) if nodes.n else int(self.tk[0])
         m = bisect.bisect_left(self._meas, (t0 - 1, 0, 0))
         if m > 64:
+            for e in self._meas[:m]:
+                self._seen.discard(e[2])
             del self._meas[:m]
         if len(self._forward_t) > 200_000 and not self.keep_history:
             del self._forward_t[:100_000], self._forward_x[:100_000], self._forward_P[:100_000]
@@ -875,5 +889,41 @@ class FusionFilter:
         self._trim(force=True)
 
 
-def _skew(v) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+def _ecef(lat: float, lon: float, h: float) -> np.ndarray:
+    """Geodetic [rad, rad, m] -> ECEF [m] (WGS84, the closed form pymap3d also uses)."""
+    from mls.earth import A, E2
+
+    s, c = math.sin(lat), math.cos(lat)
+    n = A / math.sqrt(1.0 - E2 * s * s)
+    return np.array([(n + h) * c * math.cos(lon), (n + h) * c * math.sin(lon), (n * (1.0 - E2) + h) * s])
+
+
+def _r_ne(lat: float, lon: float) -> np.ndarray:
+    """R_n^e (columns E, N, U in ECEF), as mls.earth.rot_enu_to_ecef."""
+    sb, cb, sl, cl = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
+    return np.array([[-sl, -sb * cl, cb * cl], [cl, -sb * sl, cb * sl], [0.0, cb, sb]])
+
+
+def _dcm(x: np.ndarray) -> np.ndarray:
+    from mls_fusion.state import dcm_bn
+
+    return dcm_bn(x)
+
+
+def _quat_xyzw(R: np.ndarray) -> np.ndarray:
+    """Rotation matrix -> unit quaternion (x, y, z, w), w >= 0."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        q = np.array([(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s])
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2
+        q = np.array([0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s])
+    elif R[1, 1] > R[2, 2]:
+        s = math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2
+        q = np.array([(R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s])
+    else:
+        s = math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2
+        q = np.array([(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s, (R[1, 0] - R[0, 1]) / s])
+    q /= np.linalg.norm(q)
+    return -q if q[3] < 0 else q

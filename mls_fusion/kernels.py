@@ -370,3 +370,52 @@ def apply_dx(x, dx):
         x[6 + i] = qn[i] / nq
     for i in range(12):
         x[10 + i] += dx[9 + i]
+
+
+@njit(cache=True)
+def kf_update(x, P, r, H, R, gate, dx_out):
+    """Gated EKF update in place (Joseph form), then the error-state reset x (+) dx.
+
+    Returns the normalized innovation squared d2 (>= 0), or -1 when S is not positive definite,
+    or -(d2 + 2) when the gate rejects it (x and P unchanged in both cases)."""
+    m = r.shape[0]
+    PHt = P @ H.T
+    S = H @ PHt + R
+    for i in range(m):
+        for j in range(m):
+            if not np.isfinite(S[i, j]):
+                return -1.0
+    # Cholesky by hand (m <= 3) so that an indefinite S is a return code, not an exception
+    L = np.zeros((m, m))
+    for i in range(m):
+        for j in range(i + 1):
+            s = S[i, j]
+            for q in range(j):
+                s -= L[i, q] * L[j, q]
+            if i == j:
+                if s <= 0.0:
+                    return -1.0
+                L[i, i] = math.sqrt(s)
+            else:
+                L[i, j] = s / L[j, j]
+    Si = np.linalg.inv(S)
+    d2 = 0.0
+    for i in range(m):
+        for j in range(m):
+            d2 += r[i] * Si[i, j] * r[j]
+    if not np.isfinite(d2):
+        return -1.0
+    if d2 > gate:
+        return -(d2 + 2.0)
+    Kg = PHt @ Si
+    dx = Kg @ r
+    IKH = -Kg @ H
+    for i in range(NE):
+        IKH[i, i] += 1.0
+    Pn = IKH @ P @ IKH.T + Kg @ R @ Kg.T
+    for i in range(NE):
+        for j in range(NE):
+            P[i, j] = 0.5 * (Pn[i, j] + Pn[j, i])
+    dx_out[:] = dx
+    apply_dx(x, dx)
+    return d2

@@ -1,0 +1,272 @@
+"""Offline fusion of a bag: the live filter replayed in arrival order, then the RTS smoother.
+
+:func:`run_bag` is what ``mls process`` calls for the trajectory; :func:`run_events` is the same
+on an in-memory event sequence (the simulator's streams, tests). Inputs are the contract's topics
+(/imu/data_raw, /imu/mag, /gnss/fix, /gnss/baseline; stamps of the time base) in receive order;
+the forward trajectory is exactly what the live node publishes for the same arrival order.
+"""
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Iterator
+
+import numpy as np
+import yaml
+
+from mls import contract
+from mls.bags import Bag, BagError, deserialize, open_bag
+from mls.config import SystemConfig, parse_system
+from mls.earth import MapOrigin
+from mls.errors import MlsError
+from mls.messages import stamp_ns
+from mls.progress import Progress
+from mls.trajectory import Trajectory, from_odometry_messages
+from mls_fusion import smoother
+from mls_fusion.evaluation import errors_against_truth
+from mls_fusion.filter import FusionFilter
+from mls_fusion.output import records_to_trajectory
+from mls_fusion.params import FusionParams, params_from_system
+
+
+class FusionRunError(MlsError):
+    """An offline fusion run cannot start or produced nothing (names the bag and what is missing)."""
+
+
+@dataclass
+class FusionResult:
+    """trajectory: smoothed (or forward with forward_only) on the 100 Hz grid; forward: the causal
+    live-equivalent output; statistics: the filter's counters and innovation statistics."""
+
+    trajectory: Trajectory
+    forward: Trajectory
+    smoothed: bool
+    statistics: dict
+    origin: MapOrigin
+    origin_source: str
+    truth: Trajectory | None = None
+    errors: dict = field(default_factory=dict)
+    counts: dict = field(default_factory=dict)
+
+    def report(self) -> dict:
+        """A JSON-able summary for report.json."""
+        return {
+            "trajectory": "smoothed" if self.smoothed else "forward",
+            "map_origin": self.origin.as_dict(), "map_origin_source": self.origin_source,
+            "epochs": len(self.trajectory), "start_ns": self.trajectory.start_ns, "end_ns": self.trajectory.end_ns,
+            "input_counts": self.counts, "fusion": self.statistics, "errors_against_truth": self.errors,
+        }
+
+
+# ---------------------------------------------------------------------------------------- events
+IMU, MAG, FIX, BASELINE = "imu", "mag", "gnss", "baseline"
+
+
+def run_events(events: Iterable[tuple], params: FusionParams, origin: MapOrigin, forward_only: bool = False,
+               truth: Trajectory | None = None, progress: Progress | None = None) -> FusionResult:
+    """Events in arrival order: (kind, t_ns, *values) with kind imu (gyro, accel), mag (field),
+    gnss (lat, lon, h, cov3x3 or None), baseline (vec, cov3x3 or None). Consecutive IMU events are
+    handed over as one batch (equivalent to one by one)."""
+    f = FusionFilter(params, origin, keep_history=not forward_only)
+    bt: list = []
+    bg: list = []
+    ba: list = []
+    counts: dict[str, int] = {}
+
+    def flush():
+        if bt:
+            f.add_imu_batch(np.array(bt, np.int64), np.array(bg), np.array(ba))
+            bt.clear(), bg.clear(), ba.clear()
+
+    for n, ev in enumerate(events):
+        kind = ev[0]
+        counts[kind] = counts.get(kind, 0) + 1
+        if kind == IMU:
+            bt.append(ev[1]), bg.append(ev[2]), ba.append(ev[3])
+            if len(bt) >= 4000:
+                flush()
+            continue
+        flush()
+        if kind == FIX:
+            f.add_gnss(ev[1], ev[2], ev[3], ev[4], ev[5])
+        elif kind == BASELINE:
+            f.add_baseline(ev[1], ev[2], ev[3])
+        elif kind == MAG:
+            f.add_mag(ev[1], ev[2])
+        f.discard_outputs()
+        if progress is not None and n % 2000 == 0:
+            progress.update(ev[1] * 1e-9)
+    flush()
+    f.discard_outputs()
+    f.finish()
+    t, x, P = f.forward_records()
+    if len(t) < 2:
+        raise FusionRunError("the filter produced no trajectory (no initialization: it needs IMU data, an RTK "
+                             "fix and a baseline or magnetometer; counters: "
+                             f"{f.statistics()})")
+    fwd = records_to_trajectory(t, x, P, origin, "forward")
+    traj = fwd
+    if not forward_only:
+        ts, xs, Ps = smoother.smooth(f)
+        traj = records_to_trajectory(ts, xs, Ps, origin, "smoothed")
+    res = FusionResult(traj, fwd, not forward_only, f.statistics(), origin, "", truth, {}, counts)
+    if truth is not None:
+        try:
+            res.errors = {"forward": errors_against_truth(fwd, truth)}
+            if not forward_only:
+                res.errors["smoothed"] = errors_against_truth(traj, truth)
+        except ValueError:
+            res.errors = {}
+    return res
+
+
+# ---------------------------------------------------------------------------------------- bags
+_IMU_TAIL = struct.Struct("<4d9d3d9d3d9d")
+
+
+def imu_from_cdr(raw: bytes) -> tuple[int, np.ndarray, np.ndarray]:
+    """sensor_msgs/Imu CDR (little endian) -> (stamp ns, gyro, accel) without a full decode."""
+    if len(raw) < 16 or raw[1] != 1:
+        raise ValueError("not little-endian CDR")
+    sec, nsec, slen = struct.unpack_from("<iII", raw, 4)
+    off = 4 + 12 + slen
+    off = 4 + ((off - 4 + 7) // 8) * 8
+    v = _IMU_TAIL.unpack_from(raw, off)
+    return sec * 1_000_000_000 + nsec, np.array(v[13:16]), np.array(v[25:28])
+
+
+def _cov3(c) -> np.ndarray | None:
+    a = np.asarray(c, float).reshape(3, 3)
+    return None if np.all(a == 0) else a
+
+
+def bag_events(bag: Bag, counts_bad: dict) -> Iterator[tuple]:
+    topics = [contract.IMU_RAW.name, contract.IMU_MAG.name, contract.GNSS_FIX.name, contract.GNSS_BASELINE.name]
+    imu_type = contract.IMU_RAW.msgtype
+    for topic, _recv, msg in bag.messages(topics=topics, raw=True):
+        try:
+            if topic == contract.IMU_RAW.name:
+                try:
+                    t, g, a = imu_from_cdr(msg)
+                except (ValueError, struct.error):
+                    m = deserialize(msg, imu_type)
+                    t = stamp_ns(m)
+                    g = np.array([m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z])
+                    a = np.array([m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z])
+                yield (IMU, t, g, a)
+            elif topic == contract.IMU_MAG.name:
+                m = deserialize(msg, contract.IMU_MAG.msgtype)
+                f = m.magnetic_field
+                yield (MAG, stamp_ns(m), np.array([f.x, f.y, f.z]))
+            elif topic == contract.GNSS_FIX.name:
+                m = deserialize(msg, contract.GNSS_FIX.msgtype)
+                if m.status.status < 0:
+                    counts_bad["gnss_no_fix"] = counts_bad.get("gnss_no_fix", 0) + 1
+                    continue
+                cov = None if m.position_covariance_type == 0 else _cov3(m.position_covariance)
+                yield (FIX, stamp_ns(m), m.latitude, m.longitude, m.altitude, cov)
+            else:
+                m = deserialize(msg, contract.GNSS_BASELINE.msgtype)
+                p = m.pose.pose.position
+                c = np.asarray(m.pose.covariance, float).reshape(6, 6)[:3, :3]
+                yield (BASELINE, stamp_ns(m), np.array([p.x, p.y, p.z]), None if np.all(c == 0) else c)
+        except Exception:  # noqa: BLE001 - an undecodable message is counted and dropped
+            counts_bad[f"{topic}_undecodable"] = counts_bad.get(f"{topic}_undecodable", 0) + 1
+
+
+def _origin(system: SystemConfig, bag: Bag) -> tuple[MapOrigin, str]:
+    if system.map_origin is not None:
+        return system.map_origin, "config"
+    txt = bag.custom_data.get(contract.META_MAP_ORIGIN)
+    if txt:
+        try:
+            d = yaml.safe_load(txt)
+            return MapOrigin(float(d["lat_deg"]), float(d["lon_deg"]), float(d.get("h_m", 0.0))), "bag metadata"
+        except Exception:  # noqa: BLE001
+            pass
+    for topic, _t, m in bag.messages(topics=[contract.GNSS_FIX.name]):
+        c = np.asarray(m.position_covariance, float)
+        if m.status.status >= 0 and m.position_covariance_type > 0 and max(c[0], c[4]) <= 0.05**2 and c[0] > 0:
+            return MapOrigin(m.latitude, m.longitude, m.altitude), "first RTK fix"
+    raise FusionRunError(f"{bag.path}: no map origin (not in the config, not in the bag's metadata, "
+                         "and no /gnss/fix with a horizontal sigma <= 5 cm)")
+
+
+def truth_from_bag(bag: Bag, origin: MapOrigin) -> Trajectory | None:
+    """/truth/odometry (base_link in map, R_b^map) as a Trajectory, or None when absent."""
+    if contract.TRUTH_ODOMETRY.name not in bag.topics:
+        return None
+    t, p, q = [], [], []
+    for _topic, _r, m in bag.messages(topics=[contract.TRUTH_ODOMETRY.name]):
+        t.append(stamp_ns(m))
+        pp, oo = m.pose.pose.position, m.pose.pose.orientation
+        p.append((pp.x, pp.y, pp.z))
+        q.append((oo.x, oo.y, oo.z, oo.w))
+    if len(t) < 2:
+        return None
+    t = np.array(t, np.int64)
+    o = np.argsort(t, kind="stable")
+    keep = np.r_[True, np.diff(t[o]) > 0]
+    o = o[keep]
+    return from_odometry_messages(t[o], np.array(p)[o], np.array(q)[o], origin)
+
+
+def run_bag(bag_path: str | Path | Bag, system: SystemConfig | None = None, forward_only: bool = False,
+            progress: bool = True) -> FusionResult:
+    """Forward filter (+ RTS unless forward_only) over a bag's raw topics, in receive order.
+
+    system: the SystemConfig to use (else the bag's ``mls.system`` metadata). Errors against
+    /truth/odometry are in ``result.errors`` when the bag has it."""
+    bag = bag_path if isinstance(bag_path, Bag) else open_bag(bag_path)
+    try:
+        if system is None:
+            txt = bag.custom_data.get(contract.META_SYSTEM)
+            if not txt:
+                raise FusionRunError(f"{bag.path}: no system configuration (give --config, or a bag with "
+                                     f"'{contract.META_SYSTEM}' metadata)")
+            system = parse_system(txt, f"{bag.path} metadata {contract.META_SYSTEM}")
+        params = params_from_system(system)
+        origin, src = _origin(system, bag)
+        truth = truth_from_bag(bag, origin)
+        bad: dict = {}
+        dur = max((bag.end_ns - bag.start_ns) * 1e-9, 1e-9)
+        with Progress("fusion", total=dur, unit="s", enabled=progress) as pr:
+            t_start = bag.start_ns
+
+            class _P:
+                def update(self, t_s):
+                    pr.update(max(0.0, t_s - t_start * 1e-9))
+
+            res = run_events(bag_events(bag, bad), params, origin, forward_only, truth, _P())
+        res.origin_source = src
+        res.counts.update(bad)
+        if bag.damage:
+            res.statistics["bag_damage"] = bag.damage
+        return res
+    except BagError:
+        raise
+    finally:
+        if not isinstance(bag_path, Bag):
+            bag.close()
+
+
+def streams_events(streams) -> list[tuple]:
+    """Events of mls_sim sensor streams (mls_sim.simulate.sensor_streams) in receive order."""
+    ev = []
+    im = streams.imu
+    for i in range(len(im.t_ns)):
+        ev.append((int(im.recv_ns[i]), 1, i, (IMU, int(im.t_ns[i]), im.gyro[i], im.accel[i])))
+    mg = streams.mag
+    for i in range(len(mg.t_ns)):
+        ev.append((int(mg.recv_ns[i]), 2, i, (MAG, int(mg.t_ns[i]), mg.field_t[i])))
+    g = streams.gnss
+    for i in range(len(g.t_ns)):
+        cov = np.diag(g.sigma_enu_m[i] ** 2)
+        ev.append((int(g.recv_ns[i]), 3, i, (FIX, int(g.t_ns[i]), float(g.lat_deg[i]), float(g.lon_deg[i]),
+                                             float(g.h_m[i]), cov)))
+    c = streams.compass
+    for i in range(len(c.t_ns)):
+        ev.append((int(c.recv_ns[i]), 4, i, (BASELINE, int(c.t_ns[i]), c.vec_enu_m[i], np.eye(3) * c.sigma_m**2)))
+    ev.sort(key=lambda e: e[:3])
+    return [e[3] for e in ev]
