@@ -20,7 +20,7 @@ _ut microtesla ...); bag stamps are UTC Unix time derived from GPS time; ranges 
 rad/s and m/s^2 (specific force, +g on z when level), magnetic field in tesla, map = ENU at the origin.
 
 examples:
-  mls simulate -o walk_bag                          # the default ~108 s street walk
+  mls simulate -o walk_bag                          # the default ~113 s street walk
   mls simulate config/scenarios/default.yaml -o short --duration 30 --seed 7
   mls simulate my_scenario.yaml -o out --no-truth-points
 """

@@ -29,8 +29,8 @@ class ScenarioError(MlsError):
 
 
 def _utc(value: Any) -> str:
-    if isinstance(value, _dt.datetime):
-        value = value.isoformat()
+    if isinstance(value, _dt.datetime):   # an unquoted YAML timestamp; without a zone it is UTC
+        value = (value if value.tzinfo else value.replace(tzinfo=_dt.timezone.utc)).isoformat()
     if not isinstance(value, str):
         raise ValueError(f"expected an ISO 8601 UTC time such as '2026-06-01T10:00:00Z', got {value!r}")
     try:

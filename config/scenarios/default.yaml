@@ -4,7 +4,7 @@
 # turn on the spot, and back west. White RTK noise, no float period, no outage.
 name: default-street-walk
 start_utc: '2026-06-01T10:00:00Z'   # UTC start epoch (stamps are GPS-derived UTC)
-duration_s: null                    # null = the whole walk (~108 s); --duration crops
+duration_s: null                    # null = the whole walk (~113 s); --duration crops
 seed: 1
 leap_seconds: 18
 map_origin: {lat_deg: 47.3769, lon_deg: 8.5417, h_m: 408.0}
@@ -42,17 +42,19 @@ scene:
   targets:
     # calibration field (0.6 m x 0.9 m planar targets, as in the paper) around the start, 3 cm in
     # front of the facades, some rotated in-plane and some tilted so that all six parameters show
-    - {name: T01, centre_m: [-4.0, 4.97, 1.2], normal: [0, -1, 0]}
-    - {name: T02, centre_m: [-1.5, 4.97, 2.6], normal: [0, -1, 0], rotation_deg: 30}
-    - {name: T03, centre_m: [1.0, 4.97, 0.8], normal: [0, -1, 0], rotation_deg: -20}
-    - {name: T04, centre_m: [3.5, 4.97, 3.4], normal: [0, -1, 0], rotation_deg: 90}
-    - {name: T05, centre_m: [6.0, 4.97, 1.8], normal: [0, -1, 0], rotation_deg: 45}
-    - {name: T06, centre_m: [-3.0, 4.6, 4.5], normal: [0.3, -0.8, -0.5]}
-    - {name: T07, centre_m: [2.0, 4.6, 5.5], normal: [-0.3, -0.8, -0.5], rotation_deg: 15}
-    - {name: T08, centre_m: [-2.5, -5.47, 1.5], normal: [0, 1, 0]}
-    - {name: T09, centre_m: [0.5, -5.47, 3.0], normal: [0, 1, 0], rotation_deg: 60}
+    # Seen horizontally on the scanner's left only: the north side while walking east (profile
+    # about 2.9 m behind the walker), the south side while walking back west.
+    - {name: T01, centre_m: [-1.0, 4.97, 1.2], normal: [0, -1, 0]}
+    - {name: T02, centre_m: [1.5, 4.97, 2.6], normal: [0, -1, 0], rotation_deg: 30}
+    - {name: T03, centre_m: [3.5, 4.97, 0.8], normal: [0, -1, 0], rotation_deg: -20}
+    - {name: T04, centre_m: [5.5, 4.97, 3.4], normal: [0, -1, 0], rotation_deg: 90}
+    - {name: T05, centre_m: [7.5, 4.97, 1.8], normal: [0, -1, 0], rotation_deg: 45}
+    - {name: T06, centre_m: [2.0, 4.6, 4.5], normal: [0.3, -0.8, -0.5]}
+    - {name: T07, centre_m: [6.0, 4.6, 5.5], normal: [-0.3, -0.8, -0.5], rotation_deg: 15}
+    - {name: T08, centre_m: [-1.0, -5.47, 1.5], normal: [0, 1, 0]}
+    - {name: T09, centre_m: [1.5, -5.47, 3.0], normal: [0, 1, 0], rotation_deg: 60}
     - {name: T10, centre_m: [3.0, -5.47, 6.0], normal: [0, 1, 0], rotation_deg: -35}
-    - {name: T11, centre_m: [-1.0, -5.2, 8.0], normal: [0.2, 0.8, -0.55]}
+    - {name: T11, centre_m: [5.5, -5.2, 8.0], normal: [0.2, 0.8, -0.55]}
     - {name: T12, centre_m: [1.5, 2.5, 0.01], normal: [0, 0, 1], rotation_deg: 20}
 
 walk:
@@ -75,7 +77,7 @@ walk:
     - {kind: straight, length_m: 20.0}      # and back west
     - {kind: arc, length_m: 6.0, turn_deg: 10.0}
     - {kind: arc, length_m: 6.0, turn_deg: -10.0}
-    - {kind: straight, length_m: 10.0}
+    - {kind: straight, length_m: 16.0}     # past the start, so the south targets are swept
     - {kind: stand, duration_s: 5.0}
   gait:
     step_hz: 1.9            # steps per second; sway, roll and yaw wobble at the stride rate (half)
