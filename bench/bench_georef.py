@@ -44,7 +44,12 @@ def synthetic(seconds: float, seed: int = 1):
                       np.tile(np.diag([1e-4, 1e-4, 4e-4]), (m, 1, 1)), np.tile(np.eye(3) * 3e-6, (m, 1, 1)))
     s = int(seconds * 40)
     stamps = t0 + 7_000_000 + np.arange(s, dtype=np.int64) * 25_000_000
-    ranges = rng.uniform(0.5, 30.0, (s, 1081)).astype(np.float32)
+    # smooth profiles (a street canyon: ground and facades, 2..25 m) with 5 mm noise and 30 % no return
+    a = (np.arange(1081) - 540) * 2 * np.pi / 1440
+    prof = np.clip(np.minimum(1.6 / np.maximum(np.abs(np.sin(a + 0.3)), 0.05), 6.0 / np.maximum(np.abs(np.cos(a)), 0.25)),
+                   2.0, 25.0)
+    ranges = (prof[None, :] * (1 + 0.02 * np.sin(np.arange(s) * 0.05))[:, None]
+              + 0.005 * rng.standard_normal((s, 1081))).astype(np.float32)
     ranges[rng.random((s, 1081)) < 0.3] = np.nan
     inten = rng.uniform(500, 5000, (s, 1081)).astype(np.float32)
     return traj, stamps, ranges, inten
@@ -73,6 +78,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="seconds of synthetic data (default 60)")
     ap.add_argument("--block-scans", type=int, default=30, help="scans per block (default 30)")
+    ap.add_argument("--bag", default=None,
+                    help="also time georeference_bag on this simulated bag (its /truth/odometry, metadata calibration)")
+    ap.add_argument("--repeat", type=int, default=5, help="runs per stage, the best is reported (default 5)")
     args = ap.parse_args()
     cal = load_calibration(default_calibration_path())
     params = georef_params()
@@ -80,6 +88,12 @@ def main() -> int:
     t0 = time.perf_counter()
     pt = PoseTable.from_trajectory(traj)
     t_table = time.perf_counter() - t0
+    try:
+        load = os.getloadavg()
+        print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores "
+              "(other work on the machine slows these figures)")
+    except OSError:  # pragma: no cover
+        pass
     print(f"input: {args.seconds:.0f} s of data, {len(stamps)} scans, {len(traj)} poses "
           f"(pose table built in {t_table * 1e3:.1f} ms)")
     for stage, label in (("equation", "equation (time, slerp, x = p + R(Δ + R_s^b x_s))"),
@@ -87,13 +101,36 @@ def main() -> int:
                          ("filters", "scan -> filtered points"),
                          ("sigma", "scan -> filtered points + sigma")):
         best = None
-        for _ in range(3):
+        for _ in range(args.repeat):
             n, dt = run(stage, pt, cal, params, stamps, ranges, inten, args.block_scans)
             best = dt if best is None else min(best, dt)
         pps = n / best
         print(f"{label:52s} {pps / 1e6:6.2f} M points/s  = {pps / SCANNER_PPS:7.1f} x the scanner's "
               f"{SCANNER_PPS:,} points/s  ({n:,} points in {best:.3f} s)")
+    if args.bag:
+        bench_bag(args.bag)
     return 0
+
+
+def bench_bag(path: str) -> None:
+    """Whole-bag georeferencing (read /scan, filter, equation, sigma) on the bag's truth trajectory."""
+    import yaml
+
+    from mls import contract
+    from mls.bags import open_bag
+    from mls_georef.offline import georeference_bag, resolve_calibration, truth_trajectory_from_bag
+
+    bag = open_bag(path)
+    origin = MapOrigin(**yaml.safe_load(bag.custom_data[contract.META_MAP_ORIGIN]))
+    traj = truth_trajectory_from_bag(bag, origin)
+    cal, _ = resolve_calibration(None, None, bag)
+    t0 = time.perf_counter()
+    cloud = georeference_bag(bag, traj, cal, progress=False, truth=False)
+    dt = time.perf_counter() - t0
+    data_s = (bag.end_ns - bag.start_ns) / 1e9
+    print(f"georeference_bag {path}: {len(cloud):,} points of {data_s:.1f} s of data in {dt:.2f} s = "
+          f"{len(cloud) / dt / 1e6:.2f} M points/s, {data_s / dt:.0f} x real time "
+          f"(a 10-minute walk: ~{600 / (data_s / dt):.1f} s)")
 
 
 if __name__ == "__main__":

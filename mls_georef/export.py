@@ -134,7 +134,7 @@ def write_las(cloud: Cloud, path: str | Path, crs: str = "map", leap_seconds: in
     header.vlrs.append(laspy.VLR(user_id=MLS_VLR_USER_ID, record_id=MLS_VLR_RECORD_ID,
                                  description="mls map origin and datum (JSON)",
                                  record_data=json.dumps(meta).encode("utf-8")))
-    las = laspy.LasData(header)
+    las = laspy.LasData(header, points=laspy.ScaleAwarePointRecord.zeros(len(xyz), header=header))
     las.x, las.y, las.z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
     las.gps_time = unix_to_las_gps_time(np.asarray(cloud.t_ns, np.int64) / 1e9, leap_seconds)
     inten = np.nan_to_num(np.asarray(cloud.intensity, float), nan=0.0)

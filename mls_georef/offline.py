@@ -144,7 +144,7 @@ def _process_block(scans: list, pt: PoseTable, calibration: Calibration, params:
 
 def georeference_bag(bag: str | Path | Bag, trajectory: Trajectory | PoseTable, calibration: Calibration,
                      params: GeorefParams | None = None, progress: bool = True, origin: MapOrigin | None = None,
-                     datum: str = "WGS84", block_scans: int = 400, truth: bool = True) -> Cloud:
+                     datum: str = "WGS84", block_scans: int = 40, truth: bool = True) -> Cloud:
     """Georeference every ``/scan`` of ``bag`` on ``trajectory``.
 
     Returns a :class:`Cloud` in map (the trajectory's origin) with per-point sigma. Returns outside
