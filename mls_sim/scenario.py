@@ -73,6 +73,8 @@ _WINDOW = {"start_s": _pos(), "end_s": _pos()}
 
 SCENARIO_SCHEMA: dict = {
     "name": Field("str", default="scenario"),
+    "extends": Field("str", default=None, nullable=True,
+                     doc="a base scenario file (relative to this one) that this file overrides key by key"),
     "start_utc": Field(_utc, default="2026-06-01T10:00:00Z", doc="UTC start epoch (GPS-derived)"),
     "duration_s": Field("float", default=None, nullable=True, min=0.1, doc="crop; null = the whole walk"),
     "seed": Field("int", default=1, min=0),
@@ -269,13 +271,39 @@ def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
     return Scenario(_check(doc, source), source, None)
 
 
-def load_scenario(path: str | Path | None = None) -> Scenario:
-    """Load and validate a scenario YAML (default: config/scenarios/default.yaml)."""
-    p = Path(path) if path is not None else default_scenario_path()
+def merge(base: dict, over: dict) -> dict:
+    """Deep merge: mappings merge key by key, anything else (lists too) is replaced by ``over``."""
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        out[k] = merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else copy.deepcopy(v)
+    return out
+
+
+def _read(p: Path, seen: tuple = ()) -> Any:
     try:
         doc = load_yaml(p)
     except SchemaError as exc:
         raise ScenarioError(str(exc)) from None
+    if isinstance(doc, dict) and doc.get("extends") is not None:
+        ext = doc["extends"]
+        if not isinstance(ext, str):
+            raise ScenarioError(f"{p}: 'extends': expected a file name, got {ext!r}")
+        base_path = (p.parent / ext).resolve()
+        if base_path in seen:
+            raise ScenarioError(f"{p}: 'extends': {ext} extends itself (a cycle)")
+        base = _read(base_path, seen + (base_path,))
+        if not isinstance(base, dict):
+            raise ScenarioError(f"{base_path}: expected a mapping of keys")
+        doc = merge(base, {k: v for k, v in doc.items() if k != "extends"})
+        doc["extends"] = None
+    return doc
+
+
+def load_scenario(path: str | Path | None = None) -> Scenario:
+    """Load and validate a scenario YAML (default: config/scenarios/default.yaml). A file with
+    ``extends: base.yaml`` overrides that base key by key (lists are replaced whole)."""
+    p = Path(path) if path is not None else default_scenario_path()
+    doc = _read(p, (p.resolve(),))
     return Scenario(_check(doc, str(p)), str(p), p)
 
 

@@ -75,3 +75,38 @@ def test_default_figures_mean_range_and_returns(default_scenario):
     assert n > 400 * 1081
     assert s / ok < 10.0
     assert ok / n >= 0.40
+
+
+def test_shipped_scenarios_load_and_extend_the_default(tmp_path):
+    from mls_sim.scenario import default_scenario_path
+
+    d = default_scenario_path().parent
+    base = load_scenario(d / "default.yaml")
+    deg = load_scenario(d / "gnss_degraded.yaml")
+    assert deg["gnss"]["gm_sigma_h_m"] == 0.015 and deg["gnss"]["outages"]
+    assert deg["scene"] == base["scene"] and deg["imu"] == base["imu"]
+    mis = load_scenario(d / "miscalibrated.yaml")
+    assert mis["calibration"]["believed_boresight_deg"] != mis["calibration"]["boresight_deg"]
+    tiny = load_scenario(d / "tiny.yaml")
+    assert len(tiny["walk"]["legs"]) == 3 and tiny["walk"]["gait"] == base["walk"]["gait"]
+    loop = tmp_path / "loop.yaml"
+    loop.write_text("extends: loop.yaml\n")
+    with pytest.raises(ScenarioError, match="cycle"):
+        load_scenario(loop)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(f"extends: {d / 'default.yaml'}\nimu: {{rate_hz: -2.0}}\n")
+    with pytest.raises(ScenarioError, match=r"imu.rate_hz"):
+        load_scenario(bad)
+
+
+def test_believed_calibration_goes_to_the_bag_metadata():
+    from mls_sim.scenario import default_scenario_path
+    from mls_sim.simulate import custom_data
+    from mls import contract
+
+    mis = load_scenario(default_scenario_path().parent / "miscalibrated.yaml")
+    cd = custom_data(mis)
+    bel = yaml.safe_load(cd[contract.META_CALIBRATION])["mls_calibration"]
+    tru = yaml.safe_load(cd[contract.META_TRUTH_CALIBRATION])["mls_calibration"]
+    assert bel["boresight_deg"]["gamma"] == 119.99 and tru["boresight_deg"]["gamma"] == 119.49
+    assert bel["lever_arm_m"]["x"] == 0.2763 and tru["lever_arm_m"]["x"] == 0.2563
