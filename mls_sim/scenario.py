@@ -96,7 +96,7 @@ SCENARIO_SCHEMA: dict = {
         "ramp_s": Field("float", default=1.5, min=0.05),
         "grid_hz": Field("float", default=200.0, min=20.0),
         "legs": ListOf(_LEG, default=lambda: [{"kind": "stand", "duration_s": 20.0},
-                                              {"kind": "straight", "length_m": 20.0}]),
+                                              {"kind": "straight", "length_m": 20.0}], min_items=1),
         "gait": {
             "step_hz": Field("float", default=1.9, min=0.0),
             "bob_m": Field("float", default=0.03),
@@ -246,6 +246,8 @@ def _check(doc: Any, source: str) -> dict:
         if k in ("straight", "arc") and leg["length_m"] <= 0:
             raise ScenarioError(f"{source}: 'walk.legs[{i}].length_m': a {k} leg needs a positive length")
     g = data["gnss"]
+    if sum(v * v for v in g["baseline_body_m"]) < 0.01:
+        raise ScenarioError(f"{source}: 'gnss.baseline_body_m': the compass baseline must be at least 0.1 m long")
     if g["latency_max_s"] < g["latency_min_s"]:
         raise ScenarioError(f"{source}: 'gnss.latency_max_s': below gnss.latency_min_s")
     for key in ("float_periods", "outages"):

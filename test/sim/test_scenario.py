@@ -28,6 +28,8 @@ def _write(tmp_path, doc) -> str:
      "poles[0].height_cm", "wrong unit"),
     ({"gnss": {"outages": [{"start_s": 10.0, "end_s": 5.0}]}}, "gnss.outages[0].end_s", "after start_s"),
     ({"start_utc": "yesterday"}, "start_utc", "ISO 8601"),
+    ({"walk": {"legs": []}}, "walk.legs", "at least 1"),
+    ({"gnss": {"baseline_body_m": [0, 0, 0]}}, "gnss.baseline_body_m", "at least 0.1 m"),
     ({"imu": {"rate_hz": "200 Hz"}}, "imu.rate_hz", "units belong in the key"),
 ])
 def test_bad_scenario_names_the_key(tmp_path, doc, key, what):
