@@ -27,9 +27,10 @@ def test_topics_types_and_counts(short_bag):
     with open_bag(out) as bag:
         topics = bag.topics
         assert bag.damage is None
-    want = {contract.SCAN: 40, contract.IMU_RAW: 200, contract.IMU_MAG: 50, contract.GNSS_FIX: 10,
-            contract.GNSS_BASELINE: 10, contract.GNSS_HEADING: 10, contract.TIME_PPS: 1, contract.TIME_SCS: 40,
-            contract.TRUTH_ODOMETRY: 200, contract.TRUTH_POINTS: 40}
+    want = [contract.SCAN, contract.IMU_RAW, contract.IMU_MAG, contract.GNSS_FIX, contract.GNSS_BASELINE,
+            contract.GNSS_HEADING, contract.TIME_PPS, contract.TIME_SCS, contract.TRUTH_ODOMETRY,
+            contract.TRUTH_POINTS]
+    want = {t: t.rate_hz for t in want}                      # the contract's nominal rates
     for topic, rate in want.items():
         info = topics[topic.name]
         assert info.msgtype == topic.msgtype
