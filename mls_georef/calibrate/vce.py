@@ -9,7 +9,7 @@ is kept and it is reported as such.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -31,6 +31,7 @@ class VceResult:
     iterations: int
     converged: bool
     history: list[dict[str, float]]
+    warnings: list[str] = field(default_factory=list)
 
     def sigma_factor(self, group: str) -> float:
         """σ̂_j / σ_j,apriori."""
@@ -59,6 +60,7 @@ def estimate_variance_components(prob: CalibrationProblem, factors: dict[str, fl
                and prec.get(g, 1 / np.sqrt(2 * max(s.redundancy, 1e-9))) <= max_rel_sigma)
            for g, s in res.groups.items()}
     converged = False
+    warnings: list[str] = []
     it = 0
     for it in range(1, max_iter + 1):
         for g in res.groups:
@@ -73,10 +75,16 @@ def estimate_variance_components(prob: CalibrationProblem, factors: dict[str, fl
             ratios = dict(zip(eg, theta))
         else:
             ratios = {g: res.groups[g].omega / res.groups[g].redundancy for g in eg}
+        bad = [g for g, r in ratios.items() if not np.isfinite(r) or r <= 0]
+        if bad:
+            # a non-positive variance component: the group's noise is far below its a-priori σ
+            # or not separable from the others; keep its factor and re-estimate the rest
+            for g in bad:
+                est[g] = False
+                warnings.append(f"VCE: the variance component of group {g} came out non-positive "
+                                f"(ratio {ratios[g]:.3g}); its a-priori σ is kept")
+            continue
         for g, r in ratios.items():
-            if not np.isfinite(r) or r <= 0:
-                raise AdjustmentError(f"variance component of group {g} is not positive "
-                                      f"(ratio {r:.3g}); the group is not separable")
             f[g] *= r
         hist.append(dict(f))
         forst = [abs(res.groups[g].omega / res.groups[g].redundancy - 1) for g in eg]
@@ -88,7 +96,7 @@ def estimate_variance_components(prob: CalibrationProblem, factors: dict[str, fl
     red = {g: s.redundancy for g, s in res.groups.items()}
     prec = vce_precision(res) if res.design is not None else \
         {g: 1 / np.sqrt(2 * max(r, 1e-9)) for g, r in red.items()}
-    return VceResult(res, f, est, red, prec, it, converged, hist)
+    return VceResult(res, f, est, red, prec, it, converged, hist, warnings)
 
 
 def helmert_matrix(res: AdjustmentResult) -> tuple[np.ndarray, np.ndarray, list[str]]:
