@@ -546,7 +546,7 @@ class FusionFilter:
         else:
             mg = [m for m in self._mags if abs(m[0] - tf) <= 1_000_000_000]
             if mg and static:
-                ml = tilt.apply(mg[-1][1])
+                ml = tilt.apply(np.mean([m[1] for m in mg], axis=0))   # averaged over the static second
                 if math.hypot(ml[0], ml[1]) >= p.mag_min_field:
                     yaw = math.pi / 2 - p.declination - math.atan2(ml[1], ml[0])
                     s_yaw = p.init_sigma_yaw_mag
