@@ -16,6 +16,8 @@ from mls.errors import MlsError
 
 #: (subcommand, module). Only subcommands that work are listed.
 COMMANDS: list[tuple[str, str]] = [
+    ("simulate", "mls_sim.command"),
+    ("process", "mls.process"),
     ("record", "mls.record"),
     ("replay", "mls.replay"),
     ("bag", "mls.bag_command"),
