@@ -183,7 +183,7 @@ class TriangleMesh:
         area = 0.5 * float(np.sum(np.linalg.norm(np.cross(ab, ac), axis=1)))
         per_ball = np.pi * self.cover_radius ** 2 * len(self.samples) / max(area, 1e-300)
         self.k_auto = int(np.clip(np.ceil(1.35 * per_ball), 4, 32))
-        self.tree = cKDTree(self.samples, balanced_tree=False, compact_nodes=False)
+        self.tree = cKDTree(self.samples, balanced_tree=True, compact_nodes=True)
 
     # ------------------------------------------------------------------ exact distance
     def _pack(self) -> None:
@@ -335,16 +335,22 @@ class TriangleMesh:
             ncand = min(kk, kq)
             step = max(1, (1 << 20) // kq)                 # bound the (points x candidates) arrays
             keep = []
+            # first pass: neighbours beyond 2 r are not needed by the typical (near-surface) point,
+            # and the bound prunes the tree walk; missing ones come back as inf (index ns)
+            ub = 2.0 * r if kk == k else np.inf
             for j0 in range(0, len(todo), step):
                 sub = todo[j0:j0 + step]
-                dk, ik = self.tree.query(p[sub], k=kq, workers=1)
+                dk, ik = self.tree.query(p[sub], k=kq, workers=1, distance_upper_bound=ub)
                 dk, ik = dk.reshape(len(sub), -1), ik.reshape(len(sub), -1)
-                t, d = self._best(p[sub], self.sample_owner[ik[:, :ncand]])
+                cand = ik[:, :ncand]
+                valid = cand < ns
+                t, d = self._best(p[sub], self.sample_owner[np.where(valid, cand, 0)],
+                                  None if valid.all() else valid)
                 better = d < bd[sub]
                 bt[sub[better]], bd[sub[better]] = t[better], d[better]
                 if kq == ncand:                            # every sample was a candidate
                     continue
-                dkk = dk[:, ncand]
+                dkk = np.minimum(dk[:, ncand], ub)         # inf = "beyond ub": at least ub
                 certified = dkk >= bd[sub] + r
                 far = (dkk >= max_d + r) & (bd[sub] > max_d)
                 exact[sub[far & ~certified]] = False
