@@ -16,6 +16,7 @@ from mls.errors import MlsError
 
 #: (subcommand, module). Only subcommands that work are listed.
 COMMANDS: list[tuple[str, str]] = [
+    ("demo", "mls.demo"),
     ("simulate", "mls_sim.command"),
     ("process", "mls.process"),
     ("record", "mls.record"),
