@@ -107,9 +107,37 @@ def main() -> int:
         pps = n / best
         print(f"{label:52s} {pps / 1e6:6.2f} M points/s  = {pps / SCANNER_PPS:7.1f} x the scanner's "
               f"{SCANNER_PPS:,} points/s  ({n:,} points in {best:.3f} s)")
+    bench_per_scan(traj, stamps, ranges, inten, cal, params)
     if args.bag:
         bench_bag(args.bag)
     return 0
+
+
+def bench_per_scan(traj, stamps, ranges, inten, cal, params, n: int = 400) -> None:
+    """The live node's work per scan: pose-buffer table + /points and /points_laser arrays."""
+    from mls import messages as M
+    from mls_georef.offline import scan_point_arrays
+    from mls_georef.posebuffer import PoseBuffer
+
+    buf = PoseBuffer(span_s=(traj.end_ns - traj.start_ns) / 1e9 + 1.0)
+    q = traj.att_bmap().as_quat()
+    cov = np.zeros((6, 6))
+    cov[:3, :3] = traj.cov_pos[0]
+    cov[3:, 3:] = traj.cov_att[0]
+    for i in range(len(traj)):
+        buf.add(int(traj.t_ns[i]), traj.pos_map[i], q[i], cov)
+    msgs = [M.laser_scan(int(stamps[i]), ranges[i], inten[i]) for i in range(min(n, len(stamps)))]
+    times = []
+    for m in msgs:
+        t0 = time.perf_counter()
+        st = M.stamp_ns(m)
+        tab = buf.table(st, st + int(round(1080 * float(m.time_increment) * 1e9)))
+        scan_point_arrays(m, tab, cal, params)
+        times.append(time.perf_counter() - t0)
+    ms = np.array(times) * 1e3
+    print(f"per scan (node core: pose table + /points + /points_laser arrays, {len(ms)} scans): "
+          f"p50 {np.percentile(ms, 50):.2f} ms, p99 {np.percentile(ms, 99):.2f} ms, max {ms.max():.2f} ms "
+          f"(a scan every 25 ms)")
 
 
 def bench_bag(path: str) -> None:

@@ -74,11 +74,15 @@ class Calibration:
             object.__setattr__(self, name, a)
         if self.correlation is not None:
             object.__setattr__(self, "correlation", _check_correlation(self.correlation, self.source))
+        r = boresight_matrix(*self.boresight_deg)
+        r.setflags(write=False)
+        object.__setattr__(self, "_R_sb", r)
+        object.__setattr__(self, "_cache", {})   # derived constants (e.g. the uncertainty's)
 
     @property
     def R_sb(self) -> np.ndarray:
-        """R_s^b = Rz(γ)·Ry(β)·Rx(α) (3, 3): laser axes -> base_link axes."""
-        return boresight_matrix(*self.boresight_deg)
+        """R_s^b = Rz(γ)·Ry(β)·Rx(α) (3, 3): laser axes -> base_link axes (read-only)."""
+        return self._R_sb
 
     @property
     def sigma(self) -> np.ndarray:

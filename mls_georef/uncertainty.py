@@ -93,14 +93,20 @@ def _calibration_trace_constants(cal: Calibration) -> tuple[float, float, float,
 
     With v = d(ca·c0 + sa·c1) (c0, c1 the first two columns of R_s^b) the boresight Jacobian is
     J = d(ca·A0 + sa·A1), A0 = [a_α×c0, a_β×c0, a_γ×c0] (columns), A1 likewise with c1."""
+    cache = getattr(cal, "_cache", None)
+    if cache is not None and "trace_constants" in cache:
+        return cache["trace_constants"]
     R = cal.R_sb
     axes = _boresight_axes(cal)
     A0 = np.cross(axes, R[:, 0]).T
     A1 = np.cross(axes, R[:, 1]).T
     S = cal.covariance
     Sla, Saa = S[:3, 3:], S[3:, 3:]
-    return (float(np.trace(S[:3, :3])), float(np.sum(Sla * A0)), float(np.sum(Sla * A1)),
-            float(np.trace(A0 @ Saa @ A0.T)), float(np.trace(A0 @ Saa @ A1.T)), float(np.trace(A1 @ Saa @ A1.T)))
+    out = (float(np.trace(S[:3, :3])), float(np.sum(Sla * A0)), float(np.sum(Sla * A1)),
+           float(np.trace(A0 @ Saa @ A0.T)), float(np.trace(A0 @ Saa @ A1.T)), float(np.trace(A1 @ Saa @ A1.T)))
+    if cache is not None:
+        cache["trace_constants"] = out
+    return out
 
 
 def _cov_soa(pt: PoseTable):

@@ -365,7 +365,7 @@ class ObsStats:
     v: np.ndarray          # (n, o) residuals v̂ = l̂ − l
     r: np.ndarray          # (n, o) partial redundancies
     nres: np.ndarray       # (n, o) Baarda's normalised residuals (a-priori σ0 = 1)
-    groups: np.ndarray     # (n, o) group name per entry
+    groups: np.ndarray     # group name per entry, broadcastable to (n, o)
 
 
 @dataclass
@@ -682,27 +682,33 @@ def _finish(prob, lay, blocks, x, factors, it, warnings, statistics, design=Fals
         omega += float(OM.sum())
         if keep:
             off += blk.n
-        if blk.kind == "pose":
-            grp = blk.row_groups[:, None]
-            cols_names = ("value",)
-        else:
-            grp = np.broadcast_to(np.array(blk.groups), V.shape)
-            cols_names = blk.groups
-        inv = np.empty_like(blk.order) if hasattr(blk, "order") else None
-        if inv is not None:
+        inv = None
+        if hasattr(blk, "order"):
+            inv = np.empty_like(blk.order)
             inv[blk.order] = np.arange(blk.order.size)
-            Vo, Ro, NRo, Go = V[inv], R[inv], NR[inv], np.asarray(grp)[inv]
+        Vo, Ro, NRo = (V, R, NR) if inv is None else (V[inv], R[inv], NR[inv])
+        if blk.kind == "pose":
+            masks = [(str(g), (blk.row_groups == g)[:, None]) for g in np.unique(blk.row_groups)]
+            obs[blk.kind] = ObsStats(blk.kind, ("value",), Vo, Ro, NRo, blk.row_groups[:, None].copy())
         else:
-            Vo, Ro, NRo, Go = V, R, NR, np.asarray(grp)
-        obs[blk.kind] = ObsStats(blk.kind, cols_names, Vo, Ro, NRo, Go)
-        for g in np.unique(grp):
-            msk = np.broadcast_to(grp == g, V.shape)
-            e = gstat.setdefault(str(g), [0, 0.0, 0.0, 0, 0.0])
-            e[0] += int(msk.sum())
-            e[1] += float(R[msk].sum())
-            e[2] += float(OM[msk].sum())
-            e[3] += int((NR[msk] > OUTLIER_THRESHOLD).sum())
-            e[4] = max(e[4], float(NR[msk].max()) if msk.any() else 0.0)
+            # one group per observation column: per-column sums, no per-entry label array
+            masks = [(g, c) for c, g in enumerate(blk.groups)]
+            obs[blk.kind] = ObsStats(blk.kind, blk.groups, Vo, Ro, NRo, np.array(blk.groups)[None, :])
+        for g, msk in masks:
+            if isinstance(msk, int):
+                sl = (slice(None), msk)
+                vals = (R[sl], OM[sl], NR[sl])
+                cnt = V.shape[0]
+            else:
+                m2 = np.broadcast_to(msk, V.shape)
+                vals = (R[m2], OM[m2], NR[m2])
+                cnt = int(m2.sum())
+            e = gstat.setdefault(g, [0, 0.0, 0.0, 0, 0.0])
+            e[0] += cnt
+            e[1] += float(vals[0].sum())
+            e[2] += float(vals[1].sum())
+            e[3] += int((vals[2] > OUTLIER_THRESHOLD).sum())
+            e[4] = max(e[4], float(vals[2].max()) if vals[2].size else 0.0)
     groups = {g: GroupStats(g, e[0], e[1], e[2], factors.get(g, 1.0), e[3], e[4])
               for g, e in gstat.items()}
     pps = np.zeros((lay.n_planes, lay.n_stations), int)
