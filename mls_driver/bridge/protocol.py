@@ -2,6 +2,9 @@
 
 # Trigger-bridge protocol (v1)
 
+(This section is docs/bridge-protocol.md; it is written from `mls_driver/bridge/protocol.py`'s
+docstring and a test keeps the two equal.)
+
 The bridge (an FPGA with a free-running tick counter) timestamps the GNSS receiver's PPS, the
 Hokuyo's SCS (sync) pulse, the ADIS16488 data-ready and the HMC5883L reads with its counter, and
 streams them to the host over a serial link (UART/USB-CDC, 8N1, default 921 600 Bd) as binary frames.

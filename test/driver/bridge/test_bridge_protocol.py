@@ -115,7 +115,7 @@ def test_fuzz_damaged_stream_resyncs_and_keeps_good_frames(seed, damage, chunk):
             f[j] ^= 1 << (pos % 8)
         elif how == "cut" and f:
             f = f[: pos % len(f)]
-        elif how == "crc":
+        elif how == "crc" and f:
             f[-1] ^= 0x5A
         else:
             f = bytearray(rng.randbytes(pos % 50)) + f

@@ -18,18 +18,21 @@ def _read_for(link, proc, seconds):
 
 
 def test_pty_stream_decodes_with_pyserial_and_counts_corruption():
-    # start just before a GPS second so the first PPS comes quickly
+    # start just before a GPS second so the two PPS that lock the clock come quickly
+    while time.time_ns() % NS < 900_000_000:
+        time.sleep(0.01)
     now = time.time_ns()
     emu = BridgeEmulator(BridgeSim(now, drift_ppm=20.0, corrupt_every=97)).start()
     try:
         link = BridgeLink(emu.port).open()
         proc = BridgeProcessor()
-        outs = _read_for(link, proc, 2.6)
+        outs = _read_for(link, proc, 2.5)
     finally:
         emu.stop()
     c = proc.decoder.counters
-    sent = emu.sim.frames_sent
-    assert c["frames"] + emu.sim.corrupted >= sent - 5          # all but the damaged (and the last in flight)
+    last = max(o.event.ticks for o in outs)
+    intact = [t for t in emu.truth if t.ticks <= last and not t.data.get("corrupted")]
+    assert c["frames"] >= len(intact) - 2                         # every intact frame read (up to the last)
     assert emu.sim.corrupted > 5 and (c["bad_crc"] + c["bad_length"] + c["seq_gaps"]) > 0
     topics = {o.topic for o in outs}
     assert {"/imu/data_raw", "/time/pps", "/time/scs", "/imu/mag"} <= topics
@@ -56,3 +59,43 @@ def test_tty_gone_is_reported_and_reopen_backs_off():
     with pytest.raises(BridgeGone, match=port):
         link.reopen(max_attempts=3, backoff_s=0.01, sleep=sleeps.append)
     assert sleeps == [0.01, 0.02] and link.counters["link_drops"] == 1
+
+
+def test_bridge_cli_run_with_link(tmp_path):
+    import argparse
+    import threading
+
+    from mls_sim.emulators import bridge as mod
+    p = argparse.ArgumentParser()
+    mod.add_arguments(p)
+    link_path = str(tmp_path / "bridge")
+    args = p.parse_args(["--link", link_path, "--duration", "2.5", "--pps-dropout", "0:0.5", "--drift-ppm", "-15"])
+    assert args.pps_dropout == [(0.0, 0.5)] and args.drift_ppm == -15.0
+    rc = []
+    t = threading.Thread(target=lambda: rc.append(mod.run(args)))
+    t.start()
+    deadline = time.monotonic() + 3
+    import os
+    while not os.path.islink(link_path) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    link = BridgeLink(link_path).open()
+    proc = BridgeProcessor()
+    got = []
+    while t.is_alive():
+        try:
+            got += proc.feed(link.read(), time.time_ns())
+        except BridgeGone:
+            break
+    t.join(3)
+    assert rc == [0] and proc.decoder.counters["frames"] > 300 and not os.path.exists(link_path)
+    assert mod.__doc__.splitlines()[0].startswith("Emulate the PPS/SCS trigger bridge")
+
+
+def test_docs_bridge_protocol_matches_the_module_docstring():
+    from pathlib import Path
+
+    from mls_driver.bridge import protocol
+    doc = Path(__file__).resolve().parents[3] / "docs" / "bridge-protocol.md"
+    text = protocol.__doc__
+    section = text[text.index("# Trigger-bridge protocol"):]
+    assert doc.read_text().strip() == section.strip().replace("\\\\|", "\\|")

@@ -131,3 +131,21 @@ def test_emulator_commands_framing(emu):
 def test_ranges_below_dmin_are_nan():
     r = ranges_to_m(np.array([0, 1, 22, 23, 1000, 60000]))
     assert np.isnan(r[:3]).all() and np.allclose(r[3:], [0.023, 1.0, 60.0])
+
+
+def test_ge_single_scan_and_rb_twice_reboots(emu):
+    c = _client(emu)
+    c.connect()
+    c.command(b"BM")
+    d = scip.decode_scan(c.command(b"GE0000108001"), True, 1081)
+    k = emu.timing.rotation_at(time.time_ns()) - 1
+    r, i = synthetic_room(k)
+    assert d.ranges_mm.size == 1081 and d.intensities.size == 1081
+    assert np.array_equal(d.intensities, i) or np.array_equal(d.intensities, synthetic_room(k - 1)[1])
+    assert c.command(b"RB").status == "01"
+    assert c.command(b"RB").status == "00"          # second RB within 1 s: reboot, link drops
+    with pytest.raises(DeviceGone):
+        c.command(b"VV", timeout_s=1.0)
+    c.reconnect(max_attempts=5)                      # the sensor is back after its reboot
+    assert c.info.pp["MODL"] == "UTM-30LX-EW"
+    c.stop()
