@@ -27,13 +27,15 @@ G0 = 9.80665
 MU0_4PI = 1e-7
 
 #: Independent random streams, one per noise process (index into the seed's SeedSequence).
+#: Each stream draws in time order only, so a shorter --duration gives the same prefix of noise.
 STREAMS = {"imu_white": 1, "imu_bias": 2, "mag": 3, "gnss": 4, "gnss_gm": 5, "gnss_latency": 6,
-           "compass": 7, "timing": 8, "scan": 9, "mag_dipole": 10}
+           "compass": 7, "timing": 8, "scan": 9, "mag_dipole": 10, "imu_bias_accel": 11,
+           "compass_latency": 12, "scs_timing": 13, "scan_jitter": 14}
 
 
-def rng(seed: int, name: str) -> np.random.Generator:
-    """The Generator of one noise process for a seed."""
-    return np.random.default_rng([int(seed), STREAMS[name]])
+def rng(seed: int, name: str, *sub: int) -> np.random.Generator:
+    """The Generator of one noise process for a seed (sub: e.g. a chunk index)."""
+    return np.random.default_rng([int(seed), STREAMS[name], *map(int, sub)])
 
 
 def gauss_markov(r: np.random.Generator, n: int, dt: float, sigma, tau: float, dim: int = 3,
@@ -42,9 +44,9 @@ def gauss_markov(r: np.random.Generator, n: int, dt: float, sigma, tau: float, d
     sigma = np.broadcast_to(np.asarray(sigma, float), (dim,))
     phi = math.exp(-dt / tau)
     q = sigma * math.sqrt(max(0.0, 1.0 - phi * phi))
+    x = sigma * r.standard_normal(dim) if x0 is None else np.asarray(x0, float)
     w = r.standard_normal((n, dim))
     out = np.empty((n, dim))
-    x = sigma * r.standard_normal(dim) if x0 is None else np.asarray(x0, float)
     if n == 0:
         return out
     # x_k = phi x_{k-1} + q w_k (k = 0..n-1, x_{-1} = x0), in blocks: within a block of length B the
@@ -109,7 +111,8 @@ def imu_stream(motion: TruthMotion, p: dict, timing: dict, duration_s: float, se
                                                 [p["accel_bias_turn_on_mg"] * 1e-3 * G0] * 3]
         tau = p["bias_correlation_time_s"]
         gb = turn_on[:3] + gauss_markov(rb, n, dt, p["gyro_bias_instability_deg_h"] * DEG / 3600.0, tau)
-        ab = turn_on[3:] + gauss_markov(rb, n, dt, p["accel_bias_instability_mg"] * 1e-3 * G0, tau)
+        ab = turn_on[3:] + gauss_markov(rng(seed, "imu_bias_accel"), n, dt,
+                                        p["accel_bias_instability_mg"] * 1e-3 * G0, tau)
         gyro = gyro + gb + sg * white[:, :3]
         acc = acc + ab + sa * white[:, 3:]
     t_ns = motion.ns(t)
@@ -227,7 +230,7 @@ def gnss_streams(motion: TruthMotion, p: dict, duration_s: float, seed: int,
     rep = np.sqrt(sig**2 + gm_sig**2)
     rl = rng(seed, "gnss_latency")
     lat_s = rl.uniform(p["latency_min_s"], p["latency_max_s"], n) if noise else np.full(n, p["latency_min_s"])
-    clat_s = np.clip(lat_s + (rl.uniform(0.0, 0.005, n) if noise else 0.0), 0.0, 0.2)
+    clat_s = np.clip(lat_s + (rng(seed, "compass_latency").uniform(0.0, 0.005, n) if noise else 0.0), 0.0, 0.2)
     t_ns = motion.ns(t)
     fix = GnssStream(t_ns, t_ns + np.round(lat_s * 1e9).astype(np.int64), lat, lon, h, rep, ~fl, ant, err)
 
@@ -314,18 +317,17 @@ def timing_stream(motion: TruthMotion, hokuyo: dict, timing: dict, leap_seconds:
                   seed: int, noise: bool = True) -> TimingStream:
     """PPS edges at every GPS second and an SCS edge per scanner rotation, as the bridge reports
     them (host receive = edge + bridge latency + jitter)."""
-    r = rng(seed, "timing")
     pps = _epoch_grid(motion, 1.0, duration_s)
     scs, _ = scan_timing(hokuyo, duration_s)
 
-    def recv(t):
+    def recv(t, r):
         j = r.standard_normal(len(t)) * timing["bridge_jitter_s"] if noise else 0.0
         lat = np.clip(timing["bridge_latency_s"] + j, 1e-4, None)
         return motion.ns(t) + np.round(lat * 1e9).astype(np.int64)
 
     tr = int(round(timing["transport_latency_s"] * 1e9))
     pps_ns, scs_ns = motion.ns(pps), motion.ns(scs)
-    pr, sr = recv(pps), recv(scs)
+    pr, sr = recv(pps, rng(seed, "timing")), recv(scs, rng(seed, "scs_timing"))
     gps_s = (pps_ns // 1_000_000_000) - 315_964_800 + leap_seconds
     counter = hokuyo["first_rotation"] + np.arange(len(scs))
     return TimingStream(pps_ns, pr, pr - tr, gps_s, scs_ns, sr, sr - tr, counter)
@@ -395,7 +397,6 @@ def scan_chunks(motion: TruthMotion, scene: Scene, p: dict, calib: dict, duratio
     dir_b = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], -1) @ r_sb.T      # (1081, 3) base_link
     lever = np.asarray(calib["lever_arm_m"], float)
     offs = p["scs_phase_s"] + np.arange(contract.HOKUYO_STEPS) * P / contract.HOKUYO_ARES
-    r = rng(seed, "scan")
     max_inc = p["max_incidence_deg"] * DEG
     nstep = contract.HOKUYO_STEPS
     for c0 in range(0, len(scs), scans_per_chunk):
@@ -411,7 +412,8 @@ def scan_chunks(motion: TruthMotion, scene: Scene, p: dict, calib: dict, duratio
         hit = np.isfinite(rng_t)
         ok = hit & (inc <= max_inc) & (rng_t >= p["min_range_m"])
         d = np.where(hit, rng_t, 0.0)
-        noise_n = r.standard_normal((n * nstep, 2))
+        ci = c0 // scans_per_chunk
+        noise_n = rng(seed, "scan", ci, scans_per_chunk).standard_normal((n * nstep, 2))
         meas = d + (range_sigma(d, p) * noise_n[:, 0] if noise else 0.0)
         ok &= (meas <= p["max_range_m"]) & (meas >= p["min_range_m"])
         refl = np.array([s.reflectivity for s in scene.surfaces] + [0.0])[sid]
@@ -423,7 +425,8 @@ def scan_chunks(motion: TruthMotion, scene: Scene, p: dict, calib: dict, duratio
         hitp = np.where(hit[:, None], orig + dirs * d[:, None], np.nan)
         stamp = motion.ns(ts + p["scs_phase_s"])
         end = ts + offs[-1]
-        jit = np.clip(r.standard_normal(n) * 0.0003, -0.001, 0.001) if noise else 0.0
+        jit = np.clip(rng(seed, "scan_jitter", ci, scans_per_chunk).standard_normal(n) * 0.0003, -0.001, 0.001) \
+            if noise else 0.0
         recv = motion.ns(end + p["latency_s"] + jit)
         yield ScanChunk(stamp, recv, ranges, intens, hitp.reshape(n, nstep, 3), sid.reshape(n, nstep),
                         inc.reshape(n, nstep).astype(np.float32), rng_t.reshape(n, nstep), P, c0,

@@ -195,3 +195,18 @@ def test_same_seed_same_bag_other_seed_other_noise(tmp_path):
     assert da != dc
     truth = lambda d: [x for x in d if x[0] == contract.TRUTH_ODOMETRY.name]
     assert truth(da) and truth(da) == truth(dc)                 # noise differs, truth does not
+
+
+def test_a_shorter_duration_is_a_prefix_of_the_longer_run():
+    from mls_sim.simulate import sensor_streams
+
+    a = sensor_streams(None, duration_s=2.0, seed=5)
+    b = sensor_streams(None, duration_s=3.3, seed=5)
+    n = len(a.imu.t_ns)
+    assert np.array_equal(a.imu.gyro, b.imu.gyro[:n]) and np.array_equal(a.imu.accel, b.imu.accel[:n])
+    n = len(a.gnss.t_ns)
+    assert np.array_equal(a.gnss.lat_deg, b.gnss.lat_deg[:n]) and np.array_equal(a.compass.recv_ns, b.compass.recv_ns[:n])
+    assert np.array_equal(a.timing.scs_recv_ns, b.timing.scs_recv_ns[:len(a.timing.scs_ns)])
+    sa = np.concatenate([c.ranges for c in a.scans()])
+    sb = np.concatenate([c.ranges for c in b.scans()])
+    assert np.array_equal(sa, sb[:len(sa)], equal_nan=True)
