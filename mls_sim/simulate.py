@@ -6,10 +6,8 @@ per-sensor event streams (numpy arrays) without writing a bag.
 """
 from __future__ import annotations
 
-import copy
 import heapq
 import math
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -241,7 +239,6 @@ def _timing_msgs(s: TimingStream) -> Iterator[tuple[int, str, Any]]:
     for k in range(len(s.pps_ns)):
         yield int(s.pps_recv_ns[k]), contract.TIME_PPS.name, M.time_reference(
             int(s.pps_stamp_ns[k]), int(s.pps_ns[k]), f"pps:{int(s.pps_index[k])}")
-    # (merged by the caller; SCS edges come in their own stream below)
 
 
 def _scs_msgs(s: TimingStream) -> Iterator[tuple[int, str, Any]]:

@@ -4,13 +4,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 from scipy.spatial.transform import Rotation
 
 from mls import earth
 from mls.frames import boresight_matrix
 from mls_sim.sensors import range_sigma, step_angles
-from mls_sim.simulate import sensor_streams, truth_motion
+from mls_sim.simulate import sensor_streams
 
 from conftest import level_static, make
 
