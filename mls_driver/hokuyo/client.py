@@ -222,9 +222,12 @@ class HokuyoClient:
         if self.sock is None:
             self.connect()
         self.command(b"QT")
-        self.info.vv = scip.parse_kv(self.command(b"VV"))
-        self.info.pp = scip.parse_kv(self.command(b"PP"))
-        self.info.ii = scip.parse_kv(self.command(b"II"))
+        try:
+            self.info.vv = scip.parse_kv(self.command(b"VV"))
+            self.info.pp = scip.parse_kv(self.command(b"PP"))
+            self.info.ii = scip.parse_kv(self.command(b"II"))
+        except scip.ScipError as exc:
+            raise HokuyoError(f"hokuyo {self.address}: bad start-up answer ({exc})") from None
         self.dmin_mm = self.info.pp_int("DMIN", 23)
         self.command(b"BM")
         self.start_stream()
@@ -250,6 +253,17 @@ class HokuyoClient:
                     break
         self._stream_cmd = None
         self.close()
+
+    def diagnostics(self) -> dict[str, str]:
+        """Key/values for /diagnostics (urg_node-style names plus the counters)."""
+        d = {"IP Address": self.params.ip_address, "IP Port": str(self.params.ip_port),
+             "Connected": str(self.connected), "Vendor Name": self.info.vv.get("VEND", ""),
+             "Product Name": self.info.vv.get("PROD", ""), "Firmware Version": self.info.vv.get("FIRM", ""),
+             "Protocol Version": self.info.vv.get("PROT", ""), "Device ID": self.info.vv.get("SERI", ""),
+             "Device Status": self.info.ii.get("STAT", ""), "User Time Offset": str(self.params.time_offset),
+             "Last Error": self.last_error}
+        d.update({k: str(v) for k, v in self.counters.items()})
+        return d
 
     def time_sync_probe(self) -> tuple[int, int, int]:
         """TM0/TM1/TM2: (host ns before, sensor ms, host ns after) for a host-offset estimate."""

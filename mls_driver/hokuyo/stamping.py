@@ -71,6 +71,12 @@ class ScanStamper:
         self.counters = {"stamped_scs": 0, "stamped_extrapolated": 0, "stamped_host": 0,
                          "pair_misses": 0, "fit_resets": 0, "edges": 0}
 
+    @classmethod
+    def from_config(cls, cfg, params: HokuyoParams | None = None, **kw) -> "ScanStamper":
+        """From a :class:`mls.config.SystemConfig` (hokuyo.scs_phase_s) and the driver's time_offset."""
+        return cls(scs_phase_s=float(cfg["hokuyo"]["scs_phase_s"]),
+                   time_offset_s=params.time_offset if params else 0.0, **kw)
+
     # ---------------------------------------------------------------- edges
     def add_scs(self, time_ns: int, rotation: int, host_ns: int) -> None:
         if self.edges and time_ns <= self.edges[-1].time_ns:

@@ -67,7 +67,7 @@ def test_hmc5883l_gain_byte_order_and_overflow():
     assert f == pytest.approx([1e-4, -0.5e-4, 2047 / 1370 * 1e-4])
     conv = MagConverter()
     assert conv.convert(MagRawEvent(c.tick_hz, -4096, 0, 0, 1, 1), c) is None and conv.counters["overflows"] == 1
-    assert encode_hmc([1e-4, 0, -2e-4], 1) == (1090, 0, -2180 if -2180 >= -2048 else -4096)
+    assert encode_hmc([1e-4, 0, -2e-4], 1) == (1090, 0, -4096)     # -2180 counts is outside -2048..2047
 
 
 @pytest.fixture(scope="module")
