@@ -11,7 +11,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterable, Iterator
 
 import numpy as np
 import yaml
@@ -20,6 +20,7 @@ from mls import contract
 from mls import messages as M
 from mls.bags import BagWriter
 from mls.config import system_from_dict
+from mls.errors import MlsError
 from mls.progress import Progress
 from mls.trajectory import Trajectory
 
@@ -301,42 +302,67 @@ class _ScanFeed:
 
 
 # --------------------------------------------------------------------------------------------- pipeline
+class SimulateError(MlsError):
+    """The simulation cannot write its output (names the bag)."""
+
+
 def simulate(scenario: Scenario | dict | str | Path | None = None, out: str | Path = "sim_bag",
              duration_s: float | None = None, seed: int | None = None, truth_points: bool | None = None,
              overwrite: bool = False, progress: bool = True) -> SimResult:
-    """Simulate a scenario into the rosbag2 bag directory ``out``; returns what was written."""
+    """Simulate a scenario into the rosbag2 bag directory ``out``; returns what was written.
+
+    scenario: a Scenario, a dict, a YAML path, or None for config/scenarios/default.yaml;
+    duration_s / seed override the scenario's; truth_points None = the scenario's output.truth_points."""
     t_start = time.monotonic()
     sc = resolve_scenario(scenario, duration_s, seed)
     if truth_points is None:
         truth_points = sc["output"]["truth_points"]
-    streams = sensor_streams(sc)
-    motion, dur = streams.motion, streams.duration_s
-    truth_t = truth_stamps(sc, motion, sc["output"]["truth_rate_hz"])
-    scans = _ScanFeed(streams, truth_points)
-    feeds = [
-        _imu_msgs(streams.imu, sc["imu"]), _mag_msgs(streams.mag, sc["magnetometer"]),
-        _gnss_msgs(streams.gnss), _compass_msgs(streams.compass), _timing_msgs(streams.timing),
-        _scs_msgs(streams.timing), _truth_msgs(motion, truth_t), iter(scans),
-    ]
+    streams = sensor_streams(sc)                              # truth motion and every sensor's events
+    scans = _ScanFeed(streams, truth_points)                  # scans are ray cast while writing
+    feeds = message_feeds(streams, scans)                     # each feed in receive order
     topics = list(RAW_TOPICS) + [contract.TRUTH_ODOMETRY] + ([contract.TRUTH_POINTS] if truth_points else [])
+    try:
+        counts = write_bag(out, custom_data(sc), topics, feeds, overwrite,
+                           Progress("simulating", total=streams.duration_s, unit="s of data", enabled=progress),
+                           lambda: scans.done_s)
+    except OSError as exc:
+        raise SimulateError(f"{out}: cannot write the bag ({exc.strerror or exc})") from None
+    return _result(out, streams, counts, scans, time.monotonic() - t_start)
+
+
+def message_feeds(streams: Streams, scans: Iterable) -> list[Iterator[tuple[int, str, Any]]]:
+    """(receive time ns, topic, message or CDR bytes) iterators, one per topic group."""
+    sc, motion = streams.scenario, streams.motion
+    truth_t = truth_stamps(sc, motion, sc["output"]["truth_rate_hz"])
+    return [_imu_msgs(streams.imu, sc["imu"]), _mag_msgs(streams.mag, sc["magnetometer"]),
+            _gnss_msgs(streams.gnss), _compass_msgs(streams.compass), _timing_msgs(streams.timing),
+            _scs_msgs(streams.timing), _truth_msgs(motion, truth_t), iter(scans)]
+
+
+def write_bag(out, custom: dict[str, str], topics, feeds, overwrite: bool, prog: Progress,
+              done_s=lambda: 0.0) -> dict[str, int]:
+    """Write the feeds merged by receive time into one bag; returns the count per topic."""
     counts = {t.name: 0 for t in topics}
-    with BagWriter(out, custom_data=custom_data(sc), overwrite=overwrite) as bag, \
-            Progress("simulating", total=dur, unit="s of data", enabled=progress) as prog:
+    with BagWriter(out, custom_data=custom, overwrite=overwrite) as bag, prog:
         for t in topics:
             bag.add_topic(t)
-        # merge the feeds by receive time (each feed is in receive order)
         for n, (t_ns, topic, msg) in enumerate(heapq.merge(*feeds, key=lambda e: e[0])):
             bag.write(topic, t_ns, msg)
             counts[topic] += 1
             if n % 2000 == 0:
-                prog.update(scans.done_s)
-        prog.update(dur)
+                prog.update(done_s())
+        prog.update(prog.total or 0.0)
+    return counts
+
+
+def _result(out, streams: Streams, counts: dict[str, int], scans: "_ScanFeed", elapsed: float) -> SimResult:
+    dur = streams.duration_s
     rates = {name: n / dur if dur > 0 else 0.0 for name, n in counts.items()}
     size = sum(f.stat().st_size for f in Path(out).iterdir() if f.is_file())
     return SimResult(Path(out), dur, counts, rates, size,
                      scans.sum_range / scans.n_ret if scans.n_ret else float("nan"),
                      scans.n_ret / scans.n_steps if scans.n_steps else 0.0,
-                     time.monotonic() - t_start, sc["seed"], sc)
+                     elapsed, streams.scenario["seed"], streams.scenario)
 
 
 # --------------------------------------------------------------------------------------------- from a bag
