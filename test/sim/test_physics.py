@@ -134,3 +134,18 @@ def test_range_noise_has_the_data_sheet_sigma():
     expect = range_sigma(rt[far], sc["hokuyo"])
     assert far.sum() > 1000
     assert abs(np.sqrt(np.mean((res[far] / expect) ** 2)) - 1) < 0.08
+
+
+def test_default_mounting_gives_vertical_profiles_with_the_blind_sector_right(default_scenario):
+    cal = default_scenario["calibration"]
+    r_sb = boresight_matrix(*cal["boresight_deg"])
+    normal = r_sb @ [0.0, 0.0, 1.0]                     # the profile plane's normal in base_link
+    assert abs(normal[2]) < 0.02                          # vertical profiles
+    yaw_off = math.degrees(math.atan2(normal[1], normal[0]))
+    assert 25.0 < yaw_off < 35.0                          # ~30 deg off across-track
+    a = step_angles()
+    dirs = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], -1) @ r_sb.T
+    blind = r_sb @ [-1.0, 0.0, 0.0]                       # the middle of the 90 deg blind sector
+    assert blind[1] < -0.8 and abs(blind[2]) < 0.02       # horizontally to the right
+    assert np.max(dirs @ blind) < math.cos(math.radians(44.9))
+    assert dirs[:, 2].max() > 0.99 and dirs[:, 2].min() < -0.99   # straight up and down are scanned
