@@ -110,3 +110,16 @@ def test_imu_noise_levels():
     ea = noisy.accel - clean.accel - noisy.accel_bias
     assert abs(ea.std() / (0.03 / 60 * math.sqrt(200)) - 1) < 0.05
     assert np.abs(noisy.gyro_bias).max() < math.radians(40 / 3600)
+
+
+def test_system_hard_iron_is_the_static_disturbance():
+    """Noise off, no dipole variation: field - earth part = the system YAML's magnetometer.hard_iron_t."""
+    from mls.config import parse_system
+    from mls_sim.simulate import system_yaml
+
+    sc = make({"walk": WALK, "magnetometer": {"dipole_variation_pct": 0.0}})
+    st = sensor_streams(sc, noise=False)
+    hi = np.array(parse_system(system_yaml(sc))["magnetometer"]["hard_iron_t"])
+    assert np.abs(st.mag.field_t - st.mag.earth_t - hi).max() < 1e-15
+    _, R = st.motion.pose(st.motion.t_s(st.mag.t_ns))
+    assert np.abs(st.mag.earth_t - np.einsum("nji,j->ni", R, earth_field_enu(sc["magnetometer"]))).max() < 1e-15
