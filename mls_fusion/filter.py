@@ -135,6 +135,7 @@ class FusionFilter:
         self._meas: list = []
         self._seq = 0
         self._seen: set = set()
+        self._dirty: int | None = None
         self._cur_seq = 0
         self._last_epoch: dict[str, int] = {}
         self._last_mag_used: int | None = None
@@ -362,9 +363,7 @@ class FusionFilter:
         if not self.initialized:
             self._try_init()
             return self.initialized
-        ok = self._insert("gnss", t, (math.radians(vals[0]), math.radians(vals[1]), vals[2], cov))
-        self._emit()
-        return ok
+        return self._insert("gnss", t, (math.radians(vals[0]), math.radians(vals[1]), vals[2], cov))
 
     def add_baseline(self, t_ns: int, vec_enu_m, cov_enu_m2=None) -> bool:
         """The GNSS-compass vector primary -> secondary antenna in ENU [m] at epoch t_ns."""
@@ -388,9 +387,7 @@ class FusionFilter:
         if not self.initialized:
             self._try_init()
             return self.initialized
-        ok = self._insert("baseline", t, (b, cov))
-        self._emit()
-        return ok
+        return self._insert("baseline", t, (b, cov))
 
     def add_mag(self, t_ns: int, field_t) -> bool:
         """A magnetometer sample [T] in base_link (hard iron from config is removed here)."""
@@ -412,9 +409,7 @@ class FusionFilter:
             self._count("mag_skipped_rate")
             return False
         self._last_mag_used = t
-        ok = self._insert("mag", t, m)
-        self._emit()
-        return ok
+        return self._insert("mag", t, m)
 
     def _epoch_ok(self, kind: str, t: int) -> bool:
         last = self._last_epoch.get(kind)
@@ -454,9 +449,10 @@ class FusionFilter:
         self._seq += 1
         bisect.insort(self._meas, (t, self._order(kind), self._seq, kind, payload))
         if t <= self.tk[0]:
+            # late: re-process from the checkpoint before t at the next processing (several late
+            # arrivals between two IMU samples share one rollback; the result is the same)
             self._count(f"{kind}_late")
-            self._rollback(t)
-            self._process()
+            self._dirty = t if self._dirty is None else min(self._dirty, t)
         return True
 
     @staticmethod
@@ -625,6 +621,9 @@ class FusionFilter:
         """Integrate the buffered IMU data, applying every queued measurement at its epoch."""
         buf = self._imu
         nodes = self._nodes
+        if self._dirty is not None:
+            self._rollback(self._dirty)
+            self._dirty = None
         while True:
             ip = self._pending()
             t_stop = self._meas[ip][0] if ip < len(self._meas) else _BIG
@@ -831,7 +830,7 @@ class FusionFilter:
     # ------------------------------------------------------------------ memory
     def _trim(self, force: bool = False) -> None:
         nodes = self._nodes
-        if nodes.n < 2:
+        if nodes.n < 2 or (not force and nodes.n < 320):
             return
         a = nodes.arr
         cut = int(self.tk[0]) - self.p.history_ns - self.p.output_lag_ns - 2 * self.rts_ns
@@ -881,10 +880,16 @@ class FusionFilter:
                 self.rts_phi.append(a["phi"][i].copy())
                 self.rts_dxu.append(a["dxu"][i].copy())
 
+    def mag_would_skip(self, t_ns: int) -> bool:
+        """Whether add_mag(t_ns) would only be rate-limited (it then does not touch the IMU path)."""
+        return (self.initialized and self._last_mag_used is not None
+                and 0 < int(t_ns) - self._last_mag_used < self.p.mag_period_ns)
+
     def finish(self) -> None:
         """End of data (offline): commit every remaining node for the smoother."""
         if not self.initialized:
             return
+        self._process()
         self._emit()
         self._trim(force=True)
 

@@ -87,6 +87,9 @@ def run_events(events: Iterable[tuple], params: FusionParams, origin: MapOrigin,
             if len(bt) >= 4000:
                 flush()
             continue
+        if kind == MAG and f.mag_would_skip(ev[1]):
+            f.add_mag(ev[1], ev[2])            # rate-limited: independent of the pending IMU batch
+            continue
         flush()
         if kind == FIX:
             f.add_gnss(ev[1], ev[2], ev[3], ev[4], ev[5])
