@@ -22,7 +22,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from mls import contract, messages
-from mls.frames import rotation_from_rpy
 
 from mls_driver.gnss.solutions import BaselineSolution, HeadingSolution, PositionSolution, Solution, SolutionType
 
@@ -56,14 +55,15 @@ def attitude_from_baseline(v_enu, b_body) -> tuple[float, float, float, int]:
     """(roll, pitch, yaw, unobserved index) [rad] such that R_b^n · b̂ ∥ v̂ with the unobserved angle 0.
 
     Index 0 (roll) is unobserved for a fore-aft baseline, 1 (pitch) for a lateral one.
+    Closed form (pure math: this runs for every compass epoch).
     """
-    v = np.asarray(v_enu, float)
-    b = np.asarray(b_body, float)
-    nv, nb = float(np.linalg.norm(v)), float(np.linalg.norm(b))
-    if not (nv > 0.0 and nb > 0.0) or not np.all(np.isfinite(v)):
+    ve, vn, vu = (float(x) for x in v_enu)
+    bx, by, bz = (float(x) for x in b_body)
+    nv = math.sqrt(ve * ve + vn * vn + vu * vu)
+    nb = math.sqrt(bx * bx + by * by + bz * bz)
+    if not (nv > 0.0 and nb > 0.0) or not math.isfinite(nv):
         raise ValueError("zero or non-finite baseline")
-    u = float(v[2]) / nv * nb  # the body vector's Up component after rotation
-    bx, by, bz = b
+    u = vu / nv * nb  # the body vector's Up component after rotation
     if abs(bx) >= abs(by):       # fore-aft: pitch observed, roll = 0
         r = math.hypot(bx, bz)
         alpha = math.atan2(bx, bz)
@@ -78,25 +78,34 @@ def attitude_from_baseline(v_enu, b_body) -> tuple[float, float, float, int]:
         phi = min((_wrap(beta + c), _wrap(beta - c)), key=abs)
         hx, hy = bx, by * math.cos(phi) - bz * math.sin(phi)
         roll, pitch, unobs = phi, 0.0, 1
-    yaw = _wrap(math.atan2(v[1], v[0]) - math.atan2(hy, hx))
+    yaw = _wrap(math.atan2(vn, ve) - math.atan2(hy, hx))
     return roll, pitch, yaw, unobs
+
+
+def quaternion_from_rpy(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
 
 
 def attitude_covariance(v_enu, cov_enu, b_body, unobserved_variance: float) -> np.ndarray:
     """3x3 covariance of (roll, pitch, yaw) [rad²] from the baseline covariance (numerical Jacobian)."""
-    v = np.asarray(v_enu, float)
+    v = [float(x) for x in v_enu]
     c = np.asarray(cov_enu, float).reshape(3, 3)
     unobs = attitude_from_baseline(v, b_body)[3]
-    step = max(1e-6, 1e-6 * float(np.linalg.norm(v)))
+    step = max(1e-6, 1e-6 * math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2))
     jac = np.zeros((3, 3))
     for k in range(3):
-        dv = np.zeros(3)
-        dv[k] = step
-        plus = np.array(attitude_from_baseline(v + dv, b_body)[:3])
-        minus = np.array(attitude_from_baseline(v - dv, b_body)[:3])
-        d = plus - minus
-        d = (d + np.pi) % (2 * np.pi) - np.pi
-        jac[:, k] = d / (2 * step)
+        vp, vm = list(v), list(v)
+        vp[k] += step
+        vm[k] -= step
+        plus = attitude_from_baseline(vp, b_body)
+        minus = attitude_from_baseline(vm, b_body)
+        for i in range(3):
+            jac[i, k] = _wrap(plus[i] - minus[i]) / (2 * step)
     out = jac @ c @ jac.T
     out[unobs, :] = 0.0
     out[:, unobs] = 0.0
@@ -111,13 +120,12 @@ def baseline_publishable(sol: BaselineSolution, config: GnssMessageConfig) -> bo
     return sol.solution_type is SolutionType.FLOAT and config.accept_float_baseline
 
 
-def _scaled(sol: BaselineSolution, config: GnssMessageConfig) -> tuple[np.ndarray, np.ndarray]:
-    v = np.asarray(sol.enu_m, float)
-    c = np.asarray(sol.cov_enu, float).reshape(3, 3)
+def _scaled(sol: BaselineSolution, config: GnssMessageConfig) -> tuple[tuple, tuple]:
+    v, c = sol.enu_m, sol.cov_enu
     if sol.normalized:
-        n = float(np.linalg.norm(v))
-        s = float(np.linalg.norm(config.baseline_body_m)) / n if n > 0 else 0.0
-        v, c = v * s, c * s * s
+        n = math.sqrt(sum(x * x for x in v))
+        s = math.sqrt(sum(x * x for x in config.baseline_body_m)) / n if n > 0 else 0.0
+        v, c = tuple(x * s for x in v), tuple(x * s * s for x in c)
     return v, c
 
 
@@ -125,7 +133,7 @@ def heading_imu(t_ns: int, v_enu, cov_enu, config: GnssMessageConfig):
     """The baseline as a sensor_msgs/Imu attitude (see the module docstring)."""
     roll, pitch, yaw, _ = attitude_from_baseline(v_enu, config.baseline_body_m)
     cov = attitude_covariance(v_enu, cov_enu, config.baseline_body_m, config.unobserved_variance_rad2)
-    q = rotation_from_rpy(roll, pitch, yaw).as_quat()
+    q = quaternion_from_rpy(roll, pitch, yaw)
     return messages.imu(t_ns, None, None, frame_id=config.heading_frame, orientation_xyzw=q, orientation_cov=cov)
 
 
@@ -134,7 +142,7 @@ def hdt_imu(sol: HeadingSolution, config: GnssMessageConfig):
     b = config.baseline_body_m
     az = math.radians(sol.heading_deg)
     yaw = _wrap(math.pi / 2 - az - math.atan2(b[1], b[0]))
-    q = rotation_from_rpy(0.0, 0.0, yaw).as_quat()
+    q = quaternion_from_rpy(0.0, 0.0, yaw)
     big = config.unobserved_variance_rad2
     cov = np.diag([big, big, math.radians(config.hdt_sigma_deg) ** 2])
     return messages.imu(sol.t_ns, None, None, frame_id=config.heading_frame, orientation_xyzw=q, orientation_cov=cov)
@@ -151,7 +159,7 @@ def to_messages(sol: Solution, config: GnssMessageConfig | None = None) -> list[
         if not baseline_publishable(sol, cfg):
             return []
         v, c = _scaled(sol, cfg)
-        if not (np.all(np.isfinite(v)) and np.linalg.norm(v) > 0):
+        if not (math.isfinite(v[0] + v[1] + v[2]) and (v[0] or v[1] or v[2])):
             return []
         return [(cfg.baseline_topic, messages.baseline(sol.t_ns, v, c, frame_id=cfg.baseline_frame)),
                 (cfg.heading_topic, heading_imu(sol.t_ns, v, c, cfg))]

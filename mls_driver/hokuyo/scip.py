@@ -195,9 +195,9 @@ def parse_kv(r: Response) -> dict[str, str]:
     """VV/PP/II payload lines ``KEY:value;s`` -> {KEY: value}, each sum checked."""
     out: dict[str, str] = {}
     for ln in r.lines:
-        semi = ln.rfind(b";")
+        semi = len(ln) - 2                  # the sum char itself may be ';' (0x3B)
         colon = ln.find(b":")
-        if semi < 0 or colon < 0 or semi != len(ln) - 2:
+        if semi < 1 or colon < 0 or colon > semi or ln[semi] != 0x3B:
             raise ScipError(f"SCIP: malformed parameter line {ln[:30]!r}", "format")
         body = ln[:semi]
         if checksum(body) != ln[-1]:

@@ -106,7 +106,7 @@ class BridgeSim:
                  drift_rate_ppm_s: float = 0.0, jitter_ticks: float = 0.5, imu_rate_hz: float = 200.0,
                  mag_rate_hz: float = 50.0, pps_jitter_ns: float = 20.0, leap_s: int = 18,
                  pps_dropouts: list[tuple[int, int]] | None = None, pps_glitches: list[int] | None = None,
-                 corrupt_every: int = 0, seed: int = 1,
+                 corrupt_every: int = 0, seed: int = 1, with_scs: bool = True,
                  motion: tuple[list[Sinusoid], list[Sinusoid]] | None = None,
                  mag_field_t=(2.0e-5, 1.0e-6, -4.3e-5)) -> None:
         self.rng = random.Random(seed)
@@ -128,6 +128,7 @@ class BridgeSim:
         self.pps_count = 0
         self.frames_sent = 0
         self.corrupted = 0
+        self.with_scs = with_scs
         self.rotation_base = self.timing.rotation_at(t_start_ns) + 1
         self.next_k = self.rotation_base
 
@@ -154,7 +155,7 @@ class BridgeSim:
         for g in self.pps_glitches:
             if t0 <= g < t1:
                 ev.append((g, "glitch", g))
-        while self.timing.scs_edge_ns(self.next_k) < t1:
+        while self.with_scs and self.timing.scs_edge_ns(self.next_k) < t1:
             k = self.next_k
             if self.timing.scs_edge_ns(k) >= t0:
                 ev.append((self.timing.scs_edge_ns(k), "scs", k))

@@ -13,7 +13,8 @@ T0 = 1_765_000_000 * NS + 250_000_000
 
 def run(duration_s, clock=None, on_pps=None, **kw):
     """Feed the emulator's PPS into a clock model; return (true ns, mapping error ns, sigma ns, state)
-    at every IMU sample, mapped causally (with the PPS received so far)."""
+    at every IMU sample (20 Hz here), mapped causally (with the PPS received so far)."""
+    kw = {"imu_rate_hz": 20.0, "mag_rate_hz": 1.0, "with_scs": False, **kw}   # the PPS matter here
     sim = BridgeSim(T0, **kw)
     clock = clock or ClockModel()
     dec = BridgeDecoder()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import random
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from mls_driver.gnss import GnssDecoder, GnssFramer
@@ -109,10 +109,12 @@ def test_one_damaged_frame_drops_only_itself(seed, data):
     elif how == "flip":
         i = data.draw(st.integers(0, len(f) - 1))
         f[i] ^= 1 << data.draw(st.integers(0, 7))
+        # hex digits of an ASCII checksum are case-insensitive: 'A' <-> 'a' is no damage
+        assume(not (f[:1] in (b"$", b"#") and i > f.rfind(b"*") and bytes(f).lower() == frames[k].lower()))
     else:
         if f[:1] in (b"$", b"#"):
             star = f.rfind(b"*")
-            f[star + 1] = ord("A") if f[star + 1] != ord("A") else ord("B")
+            f[star + 1] = ord("0") if f[star + 1] != ord("0") else ord("1")   # a different hex value
         else:
             f[-1] ^= 0xFF
     damaged = frames[:k] + [bytes(f)] + frames[k + 1:]

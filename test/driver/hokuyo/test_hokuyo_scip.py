@@ -160,3 +160,12 @@ def test_fuzz_bit_flip_or_truncation_is_detected_or_harmless(pos, bit, cut):
     sp = scip.ResponseSplitter()
     rs = sp.feed(GOOD[:cut] + b"\n\n" + GOOD)
     assert np.array_equal(scip.decode_stream_scan(rs[-1], b"MD0000108001000", False, 1081).ranges_mm, VALS)
+
+
+def test_kv_lines_whose_sum_or_value_is_a_semicolon():
+    # II TIME values are SCIP characters (';' included), and a sum can be ';' too
+    value = next(v for v in (f"{i:04d}" for i in range(10000)) if scip.kv_line("TIME", v)[-1:] == b";")
+    lines = [scip.kv_line("TIME", value), scip.kv_line("TIME", "0;0;")]
+    r = scip.Response(b"II", "00", lines)
+    for ln in lines:
+        assert scip.parse_kv(scip.Response(b"II", "00", [ln]))["TIME"] in (value, "0;0;")

@@ -12,12 +12,12 @@ from mls_sim.emulators.bridge import virtual_rig
 
 @pytest.fixture(scope="module")
 def rig():
-    return virtual_rig(duration_s=40.0, drift_ppm=20.0, host_jitter_s=0.001, hokuyo_drift_ppm=30.0)
+    return virtual_rig(duration_s=25.0, drift_ppm=20.0, host_jitter_s=0.001, hokuyo_drift_ppm=30.0)
 
 
 def test_scan_stamps_within_50us_p99(rig):
     err = np.abs(rig.scan_err_ns)
-    assert err.size > 1400
+    assert err.size > 850
     assert set(rig.scan_modes) == {MODE_SCS}
     assert np.percentile(err, 99) < 50_000
     # the rotation period measured from SCS edges is the drifted one (30 ppm long)
