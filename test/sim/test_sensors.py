@@ -122,4 +122,4 @@ def test_system_hard_iron_is_the_static_disturbance():
     hi = np.array(parse_system(system_yaml(sc))["magnetometer"]["hard_iron_t"])
     assert np.abs(st.mag.field_t - st.mag.earth_t - hi).max() < 1e-15
     _, R = st.motion.pose(st.motion.t_s(st.mag.t_ns))
-    assert np.abs(st.mag.earth_t - np.einsum("nji,j->ni", R, earth_field_enu(sc["magnetometer"]))).max() < 1e-15
+    assert np.abs(st.mag.earth_t - np.einsum("nji,j->ni", R, earth_field_enu(sc["magnetometer"]))).max() < 1e-12  # ns stamps
