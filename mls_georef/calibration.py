@@ -84,6 +84,13 @@ class Calibration:
         """R_s^b = Rz(γ)·Ry(β)·Rx(α) (3, 3): laser axes -> base_link axes (read-only)."""
         return self._R_sb
 
+    def laser_transform(self) -> tuple[np.ndarray, np.ndarray]:
+        """The static transform base_link -> laser for /tf_static: (translation Δ [m], rotation
+        quaternion xyzw of R_s^b), so that p_base_link = Δ + R_s^b · p_laser."""
+        from scipy.spatial.transform import Rotation
+
+        return self.lever_arm_m.copy(), Rotation.from_matrix(self.R_sb).as_quat()
+
     @property
     def sigma(self) -> np.ndarray:
         """(6,) 1-σ in SI units: [m, m, m, rad, rad, rad]."""

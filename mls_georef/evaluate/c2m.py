@@ -9,7 +9,10 @@ Algorithm (pure numpy + scipy, exact, with a correctness certificate):
 
 1. Each triangle is covered by *samples*: the centroids of its regular n×n subdivision, n chosen so
    that every point of the triangle lies within ``r`` (the *cover radius*, global maximum over the
-   samples) of one of its samples. Small triangles have one sample, their centroid.
+   samples) of one of its samples. Small triangles have one sample, their centroid. The default
+   target r is 1.5 x the median triangle radius (uniform meshes are not split; the big triangles
+   of a scene's ground or a TLS mesh's flat parts are), raised if the split would exceed a sample
+   budget of max(4 M, 400 000).
 2. A ``scipy.spatial.cKDTree`` over the samples gives each point its K nearest samples; the exact
    point-triangle distance (Ericson's region test, vectorized) is computed to each of their
    triangles, giving the best distance d*.
@@ -156,25 +159,17 @@ class TriangleMesh:
             np.einsum("ij,ij->i", cen - a, cen - a),
             np.einsum("ij,ij->i", cen - a - ab, cen - a - ab),
             np.einsum("ij,ij->i", cen - a - ac, cen - a - ac)]), axis=0))
-        # default: no split on fairly uniform meshes; triangles much larger than most are split
-        target = 1.5 * float(np.percentile(rad, 90)) if cover_radius_m is None else float(cover_radius_m)
-        target = max(target, 1e-9)
+        target = _cover_target(rad) if cover_radius_m is None else max(float(cover_radius_m), 1e-9)
         nsub = np.maximum(1, np.ceil(rad / target - 1e-9)).astype(np.int64)
-        nsub = np.minimum(nsub, 64)
         pts, owner = [cen[nsub == 1]], [np.nonzero(nsub == 1)[0]]
         for n in np.unique(nsub[nsub > 1]):
             idx = np.nonzero(nsub == n)[0]
-            # barycentric centroids of the n*n sub-triangles (upright and inverted)
-            bary = []
-            for i in range(n):
-                for j in range(n - i):
-                    bary.append(((i + 1 / 3) / n, (j + 1 / 3) / n))
-                    if i + j < n - 1:
-                        bary.append(((i + 2 / 3) / n, (j + 2 / 3) / n))
-            bary = np.array(bary)
-            s = a[idx, None, :] + bary[None, :, 0, None] * ab[idx, None, :] + bary[None, :, 1, None] * ac[idx, None, :]
-            pts.append(s.reshape(-1, 3))
-            owner.append(np.repeat(idx, len(bary)))
+            bary = _sub_centroids(int(n))
+            for c0 in range(0, len(idx), max(1, (1 << 22) // len(bary))):
+                ii = idx[c0:c0 + max(1, (1 << 22) // len(bary))]
+                s = a[ii, None, :] + bary[None, :, 0, None] * ab[ii, None, :] + bary[None, :, 1, None] * ac[ii, None, :]
+                pts.append(s.reshape(-1, 3))
+                owner.append(np.repeat(ii, len(bary)))
         self.samples = np.concatenate(pts)
         self.sample_owner = np.concatenate(owner)
         self.cover_radius = float(np.max(rad / nsub)) * (1 + 1e-9) + 1e-12
@@ -401,6 +396,35 @@ class TriangleMesh:
             if d[0] < best_d:
                 best_t, best_d = int(t[0]), float(d[0])
         return best_t, best_d
+
+
+#: Samples allowed beyond one per triangle when large triangles are split (memory ~ 60 B each).
+SAMPLE_BUDGET = 400_000
+
+
+def _cover_target(rad: np.ndarray) -> float:
+    """Default cover radius: 1.5 x the median triangle radius (uniform meshes are not split), or
+    larger where splitting the big triangles that finely would exceed the sample budget."""
+    target = 1.5 * float(np.median(rad))
+    budget = max(4 * len(rad), SAMPLE_BUDGET)
+    count = lambda r: float(np.sum(np.maximum(1.0, np.ceil(rad / r - 1e-9)) ** 2))  # noqa: E731
+    if count(target) <= budget:
+        return max(target, 1e-9)
+    lo, hi = target, float(rad.max())                  # count(hi) = M <= budget
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if count(mid) <= budget else (mid, hi)
+    return hi
+
+
+def _sub_centroids(n: int) -> np.ndarray:
+    """Barycentric (s, t) of the centroids of the n*n sub-triangles of a regular subdivision
+    (upright and inverted); each sub-triangle is the triangle scaled by 1/n."""
+    i, j = np.indices((n, n))
+    up = i + j <= n - 1
+    down = i + j <= n - 2
+    return np.concatenate([np.column_stack([(i[up] + 1 / 3) / n, (j[up] + 1 / 3) / n]),
+                           np.column_stack([(i[down] + 2 / 3) / n, (j[down] + 2 / 3) / n])])
 
 
 def _spatial_order(p: np.ndarray, cell: float) -> np.ndarray:

@@ -105,3 +105,12 @@ def test_dump_round_trip_with_correlation(tmp_path):
     from mls_georef.calibration import calibration_to_doc
     again = calibration_from_doc(yaml.safe_load(yaml.safe_dump(calibration_to_doc(cal))))
     np.testing.assert_allclose(again.boresight_deg, cal.boresight_deg)
+
+
+def test_static_transform_for_tf():
+    from scipy.spatial.transform import Rotation
+
+    cal = parse_calibration(GOOD)
+    t, q = cal.laser_transform()
+    p_laser = np.array([3.0, -1.0, 0.2])
+    np.testing.assert_allclose(t + Rotation.from_quat(q).apply(p_laser), cal.lever_arm_m + cal.R_sb @ p_laser)

@@ -7,7 +7,6 @@ from conftest import ORIGIN, T0_NS, AnalyticMotion, plane_distance, simulate_sca
 from mls import contract
 from mls import messages as M
 from mls.bags import BagWriter
-from mls_georef.calibration import Calibration
 from mls_georef.georef import PoseTable
 from mls_georef.offline import (OfflineError, georeference_bag, georeference_scan, georeference_scan_laser,
                                 pose_table_from_odometry, scan_point_arrays, truth_summary, write_products)

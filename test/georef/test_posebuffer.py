@@ -9,7 +9,9 @@ from mls_georef.posebuffer import PoseBuffer, ScanQueue
 
 
 def _odom(traj, i):
-    q = traj.att_bmap()[i].as_quat()
+    if getattr(traj, "_q_bmap", None) is None:
+        traj._q_bmap = traj.att_bmap().as_quat()
+    q = traj._q_bmap[i]
     cov = np.diag([1e-4, 1e-4, 4e-4, 1e-6, 1e-6, 4e-6])
     return M.odometry(int(traj.t_ns[i]), traj.pos_map[i], q, pose_cov=cov)
 

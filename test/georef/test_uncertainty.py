@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from conftest import ORIGIN, T0_NS
+from conftest import T0_NS
 from mls_georef.calibration import Calibration
-from mls_georef.georef import PoseTable, Returns, ScanBatch, returns_from_batch
+from mls_georef.georef import PoseTable, ScanBatch, returns_from_batch
 from mls_georef.params import NoiseModel
 from mls_georef.uncertainty import consistency, point_covariance, point_sigma
 
