@@ -108,14 +108,80 @@ def throughput() -> None:
           f"({len(frames) / 10:.0f} frames/s)  [need >= 50 x]")
 
 
+def live(seconds: float) -> None:
+    """Both emulators on real links (Hokuyo TCP on loopback, bridge on a pty read with pyserial)."""
+    import threading
+
+    from mls_driver.bridge.pipeline import BridgeGone, BridgeLink, BridgeProcessor
+    from mls_driver.hokuyo.client import HokuyoClient, HokuyoParams
+    from mls_driver.hokuyo.stamping import ScanStamper
+    from mls_sim.emulators.bridge import BridgeEmulator
+    from mls_sim.emulators.hokuyo import HokuyoEmulator
+
+    now = time.time_ns()
+    timing = RotationTiming(drift_ppm=30.0, scs_phase_s=0.003125, boot_ns=now)
+    bridge = BridgeEmulator(BridgeSim(now, timing, drift_ppm=20.0)).start()
+    hok = HokuyoEmulator("127.0.0.1", 0, timing).start()
+    params = HokuyoParams(ip_address="127.0.0.1", ip_port=hok.port)
+    stamper, proc = ScanStamper(scs_phase_s=0.003125), BridgeProcessor()
+    lock, stop = threading.Lock(), threading.Event()
+    imu_stamps = []
+
+    def read_bridge():
+        link = BridgeLink(bridge.port).open()
+        while not stop.is_set():
+            try:
+                data = link.read()
+            except BridgeGone:
+                return
+            for o in proc.feed(data, time.time_ns()):
+                if o.topic == "/time/scs":
+                    with lock:
+                        stamper.add_scs(o.msg.time_ref.sec * NS + o.msg.time_ref.nanosec, o.event.rotation, o.stamp_ns)
+                elif o.topic == "/imu/data_raw":
+                    imu_stamps.append((o.event.ticks, o.stamp_ns))
+    th = threading.Thread(target=read_bridge, daemon=True)
+    th.start()
+    client = HokuyoClient(params)
+    errs = []
+    t_cpu = time.process_time()
+    try:
+        client.start()
+        t_end = time.monotonic() + seconds
+        while time.monotonic() < t_end:
+            raw = client.read_scan()
+            with lock:
+                stamp, mode = stamper.stamp(raw)
+            if proc.clock.usable and mode == "scs":
+                k = next(k for k, t in reversed(hok.sent) if t == raw.timer_raw_ms)
+                errs.append(stamp - timing.step_time_ns(k, raw.first_step))
+        client.stop()
+    finally:
+        stop.set()
+        hok.stop()
+        bridge.stop()
+        th.join(2)
+    cpu = time.process_time() - t_cpu
+    truth = {t.ticks: t.t_ns for t in bridge.truth if t.kind == "imu"}
+    ie = np.array([s - truth[k] for k, s in imu_stamps if k in truth], float)
+    print(f"live (TCP + pty, {seconds:.0f} s): /scan stamp error {pct(np.asarray(errs[5:], float))}")
+    print(f"live IMU stamp error (causal, as published)   : {pct(ie)}")
+    print(f"  "
+          f"link drops {client.counters['link_drops']}, decoder {proc.decoder.counters['frames']} frames, "
+          f"CPU {100 * cpu / seconds:.0f} % of one core for both drivers and emulators")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=60.0, help="virtual seconds of the stamping run")
+    ap.add_argument("--live", type=float, default=10.0, help="seconds of the real-link run (0 = skip)")
     a = ap.parse_args()
     stamping(a.duration)
     holdover(0.0)
     holdover(0.002)
     throughput()
+    if a.live > 0:
+        live(a.live)
     return 0
 
 

@@ -138,10 +138,13 @@ GOOD = _scan_bytes(VALS)
 def test_fuzz_random_bytes_never_raise_other_errors(data):
     sp = scip.ResponseSplitter()
     for r in sp.feed(data):
-        try:
-            scip.decode_stream_scan(r, b"MD0000108001000", False, 1081)
-        except scip.ScipError:
-            pass
+        for parse in (lambda: scip.decode_stream_scan(r, b"MD0000108001000", False, 1081),
+                      lambda: scip.parse_kv(scip.split_response(r)),
+                      lambda: scip.parse_response(r, b"PP")):
+            try:
+                parse()
+            except scip.ScipError:
+                pass
 
 
 @settings(max_examples=300, deadline=None)
@@ -166,6 +169,5 @@ def test_kv_lines_whose_sum_or_value_is_a_semicolon():
     # II TIME values are SCIP characters (';' included), and a sum can be ';' too
     value = next(v for v in (f"{i:04d}" for i in range(10000)) if scip.kv_line("TIME", v)[-1:] == b";")
     lines = [scip.kv_line("TIME", value), scip.kv_line("TIME", "0;0;")]
-    r = scip.Response(b"II", "00", lines)
     for ln in lines:
         assert scip.parse_kv(scip.Response(b"II", "00", [ln]))["TIME"] in (value, "0;0;")
