@@ -149,3 +149,53 @@ def test_ge_single_scan_and_rb_twice_reboots(emu):
     c.reconnect(max_attempts=5)                      # the sensor is back after its reboot
     assert c.info.pp["MODL"] == "UTM-30LX-EW"
     c.stop()
+
+
+def test_client_survives_a_hostile_stream():
+    """A fake sensor that interleaves garbage, stale echoes and bad sums with good scans over TCP."""
+    import socket as so
+    import threading
+
+    vals = np.arange(1081) * 7 % 60000
+    payload = scip.data_block(scip.encode_array(vals, 3))
+    cmd = scip.md_command(0, 1080)
+    good = cmd + b"\n99b\n" + scip.with_sum(scip.encode(1000, 4)) + b"\n" + payload + b"\n"
+    rng = np.random.default_rng(0)
+    junk = [bytes(rng.integers(0, 256, 300, dtype=np.uint8)) + b"\n\n",
+            b"GD0000108001\n00P\n\n",                               # stale echo
+            good.replace(b"99b", b"99c"),                           # bad status sum
+            good[:200] + b"\n\n",                                   # truncated
+            b"\xff\xfe\n\n\n"]
+    srv = so.create_server(("127.0.0.1", 0))
+    port = srv.getsockname()[1]
+
+    def fake():
+        conn, _ = srv.accept()
+        f = conn.makefile("rb")
+        while True:
+            line = f.readline().rstrip(b"\n")
+            if not line:
+                break
+            if line.startswith(b"MD"):
+                conn.sendall(line + b"\n00P\n\n")
+                for i in range(6):
+                    conn.sendall(junk[i % len(junk)] + good.replace(scip.with_sum(scip.encode(1000, 4)),
+                                                                    scip.with_sum(scip.encode(1000 + 25 * i, 4))))
+                conn.close()
+                return
+            pp = b"".join(scip.kv_line(k, v) + b"\n" for k, v in (("DMIN", "23"), ("AMIN", "0"), ("AMAX", "1080")))
+            body = pp if line == b"PP" else b""
+            conn.sendall(line + b"\n00P\n" + body + b"\n")
+    th = threading.Thread(target=fake, daemon=True)
+    th.start()
+    c = HokuyoClient(HokuyoParams(ip_address="127.0.0.1", ip_port=port, read_timeout_s=1.0))
+    c.start()
+    got = []
+    with pytest.raises(DeviceGone):
+        while True:
+            got.append(c.read_scan())
+    srv.close()
+    assert len(got) == 6 and all(np.array_equal(g.ranges_mm, vals) for g in got)
+    assert [g.timer_ms for g in got] == [1000 + 25 * i for i in range(6)]
+    bad = sum(c.counters[k] for k in ("format_errors", "echo_mismatch", "checksum_errors", "truncated"))
+    assert bad >= 5
