@@ -138,6 +138,8 @@ class FusionFilter:
         self._dirty: int | None = None
         self._cur_seq = 0
         self._last_epoch: dict[str, int] = {}
+        #: stamp [ns] of the last accepted input per kind (imu, gnss, baseline, mag), for diagnostics
+        self.last_input_ns: dict[str, int] = {}
         self._last_mag_used: int | None = None
         # outputs
         self._emitted_to = -_BIG        # last grid time emitted
@@ -163,6 +165,25 @@ class FusionFilter:
         self._zupt_next_check: int | None = None
         self._last_zupt_t = -_BIG
 
+    @classmethod
+    def from_system(cls, system, keep_history: bool = False) -> "FusionFilter":
+        """A filter with the parameters and map origin of a SystemConfig (mls.config)."""
+        from mls_fusion.params import params_from_system
+
+        return cls(params_from_system(system), system.map_origin, keep_history)
+
+    @property
+    def time_ns(self) -> int:
+        """How far the filter has integrated the IMU (int ns of the time base)."""
+        return int(self.tk[0])
+
+    @property
+    def biases(self) -> dict:
+        """Current estimates: gyro bias [rad/s], accel bias [m/s^2], scale factors [-] (base_link)."""
+        x = self.x
+        return {"gyro_bias": x[10:13].copy(), "accel_bias": x[13:16].copy(),
+                "gyro_scale": x[16:19].copy(), "accel_scale": x[19:22].copy()}
+
     # ------------------------------------------------------------------ counters
     def _count(self, key: str, n: int = 1) -> None:
         self.counters[key] = self.counters.get(key, 0) + n
@@ -178,20 +199,22 @@ class FusionFilter:
 
     # ------------------------------------------------------------------ IMU input
     def add_imu(self, t_ns: int, gyro_rad_s, accel_m_s2) -> bool:
-        """A mean angular rate [rad/s] and specific force [m/s^2] (base_link FLU) over the interval
-        ending at t_ns (the contract's /imu/data_raw). Returns whether the sample was used."""
+        """A mean angular rate [rad/s] and specific force [m/s^2] (base_link FLU, mounting already
+        applied by the bridge) over the interval ending at t_ns (the contract's /imu/data_raw;
+        ``imu.latency_s`` is subtracted from the stamp). Returns whether the sample was used."""
         g = np.asarray(gyro_rad_s, float)
         a = np.asarray(accel_m_s2, float)
-        return self._add_imu(int(t_ns), g, a, rates=True)
+        return self._add_imu(int(t_ns) - self.p.imu_latency_ns, g, a, rates=True)
 
     def add_imu_increments(self, t_ns: int, dtheta_rad, dvel_m_s) -> bool:
         """Angle [rad] and velocity [m/s] increments (base_link FLU) over the interval ending at t_ns."""
-        return self._add_imu(int(t_ns), np.asarray(dtheta_rad, float), np.asarray(dvel_m_s, float), rates=False)
+        return self._add_imu(int(t_ns) - self.p.imu_latency_ns, np.asarray(dtheta_rad, float),
+                             np.asarray(dvel_m_s, float), rates=False)
 
     def add_imu_batch(self, t_ns, gyro, accel, increments: bool = False) -> int:
         """Many IMU samples at once; equivalent to calling add_imu (or add_imu_increments) for each in
         order with nothing else in between. Returns the number used."""
-        t_ns = np.asarray(t_ns, np.int64)
+        t_ns = np.asarray(t_ns, np.int64) - self.p.imu_latency_ns
         gyro = np.asarray(gyro, float)
         accel = np.asarray(accel, float)
         n = len(t_ns)
@@ -238,6 +261,7 @@ class FusionFilter:
         self._dt_nom = int(dt[-1])
         self._last_rate = (gr[-1].copy(), ar[-1].copy())
         self._t_imu_last = int(t[-1])
+        self.last_input_ns["imu"] = self._t_imu_last
         self._count("imu_used", n)
         return True
 
@@ -299,6 +323,7 @@ class FusionFilter:
         buf.n += 1
         self._last_rate = (gr.copy(), ar.copy())
         self._t_imu_last = t
+        self.last_input_ns["imu"] = t
         self._count("imu_used")
         return True
 
@@ -417,6 +442,7 @@ class FusionFilter:
             self._count(f"{kind}_rejected_{'duplicate' if t == last else 'backwards'}")
             return False
         self._last_epoch[kind] = t
+        self.last_input_ns[kind] = t
         return True
 
     def _cov3(self, cov, sh, sv, smin, smax, kind):

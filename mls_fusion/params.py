@@ -111,6 +111,7 @@ class FusionParams:
     accel_scale_sigma: float = 300e-6
     scale_tau: float = 3600.0
     max_gap_ns: int = 100_000_000
+    imu_latency_ns: int = 0          # imu.latency_s: the IMU's filter delay, removed from its stamps
     max_rate: float = math.radians(2000.0)
     max_accel: float = 200.0
     # RTK
@@ -205,7 +206,7 @@ def params_from_system(system: SystemConfig | None, source: str | None = None) -
         bias_tau=pick(fi["bias_correlation_time_s"], imu["bias_correlation_time_s"]),
         scale_factors=fi["scale_factors"], gyro_scale_sigma=fi["gyro_scale_sigma_ppm"] * 1e-6,
         accel_scale_sigma=fi["accel_scale_sigma_ppm"] * 1e-6, scale_tau=fi["scale_correlation_time_s"],
-        max_gap_ns=_ns(fi["max_gap_s"]), max_rate=math.radians(fi["max_rate_deg_s"]), max_accel=fi["max_accel_m_s2"],
+        max_gap_ns=_ns(fi["max_gap_s"]), imu_latency_ns=_ns(imu["latency_s"]), max_rate=math.radians(fi["max_rate_deg_s"]), max_accel=fi["max_accel_m_s2"],
         rtk_sigma_h=f["rtk"]["sigma_h_m"], rtk_sigma_v=f["rtk"]["sigma_v_m"],
         rtk_sigma_min=f["rtk"]["sigma_min_m"], rtk_sigma_max=f["rtk"]["sigma_max_m"],
         baseline_enabled=f["baseline"]["enabled"], baseline_sigma=f["baseline"]["sigma_m"],

@@ -109,3 +109,35 @@ def test_too_old_is_rejected_and_counted():
     te = int(f.tk[0]) - 2_000_000_000      # older than history_s (1 s)
     assert not f.add_gnss(te, LAT_DEG, LON_DEG, H_M, np.eye(3) * 1e-4)
     assert f.counters["gnss_rejected_too_old"] == 1
+
+
+def test_fixed_lag_output_is_delayed_and_better():
+    t, g, a, meas = scenario(seed=7, duration=8.0)
+    lag = 500_000_000
+
+    def errs(outs):
+        e = []
+        for o in outs:
+            if o.t_ns < T0_NS + 2_000_000_000 or o.t_ns > T0_NS + 6_500_000_000:
+                continue
+            ts = (o.t_ns - T0_NS) * 1e-9
+            want = Rotation.from_euler("z", 0.3 + math.radians(10.0) * ts)
+            e.append(((Rotation.from_quat(o.quat_bn_xyzw) * want.inv()).magnitude(),
+                      math.hypot(o.lat_deg - LAT_DEG, o.lon_deg - LON_DEG) * 1.1e5))
+        return np.array(e)
+
+    global PAR
+    keep = PAR
+    try:
+        f0, o0 = run(t, g, a, meas, 60_000_000, finish=False)
+        PAR = keep.with_(output_lag_ns=lag)
+        f1, o1 = run(t, g, a, meas, 60_000_000, finish=False)
+    finally:
+        PAR = keep
+    assert o1[-1].t_ns <= f1.tk[0] - lag < o1[-1].t_ns + 10_000_000
+    t1 = [o.t_ns for o in o1]
+    assert t1 == [o.t_ns for o in o0][:len(t1)]
+    e0, e1 = errs(o0), errs(o1)
+    assert len(e1) > 300
+    rms = lambda v: float(np.sqrt(np.mean(v**2)))  # noqa: E731
+    assert rms(e1[:, 0]) < rms(e0[:, 0]) and rms(e1[:, 1]) < rms(e0[:, 1])
