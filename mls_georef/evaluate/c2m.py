@@ -10,9 +10,9 @@ Algorithm (pure numpy + scipy, exact, with a correctness certificate):
 1. Each triangle is covered by *samples*: the centroids of its regular n×n subdivision, n chosen so
    that every point of the triangle lies within ``r`` (the *cover radius*, global maximum over the
    samples) of one of its samples. Small triangles have one sample, their centroid. The default
-   target r is 1.5 x the median triangle radius (uniform meshes are not split; the big triangles
+   target r is 1.5 x the lower-quartile triangle radius (uniform meshes are not split; the big triangles
    of a scene's ground or a TLS mesh's flat parts are), raised if the split would exceed a sample
-   budget of max(4 M, 400 000).
+   budget of max(4 M, 100 000).
 2. A ``scipy.spatial.cKDTree`` over the samples gives each point its K nearest samples; the exact
    point-triangle distance (Ericson's region test, vectorized) is computed to each of their
    triangles, giving the best distance d*.
@@ -399,13 +399,13 @@ class TriangleMesh:
 
 
 #: Samples allowed beyond one per triangle when large triangles are split (memory ~ 60 B each).
-SAMPLE_BUDGET = 400_000
+SAMPLE_BUDGET = 100_000
 
 
 def _cover_target(rad: np.ndarray) -> float:
-    """Default cover radius: 1.5 x the median triangle radius (uniform meshes are not split), or
+    """Default cover radius: 1.5 x the lower-quartile triangle radius (uniform meshes are not split), or
     larger where splitting the big triangles that finely would exceed the sample budget."""
-    target = 1.5 * float(np.median(rad))
+    target = 1.5 * float(np.percentile(rad, 25))
     budget = max(4 * len(rad), SAMPLE_BUDGET)
     count = lambda r: float(np.sum(np.maximum(1.0, np.ceil(rad / r - 1e-9)) ** 2))  # noqa: E731
     if count(target) <= budget:
