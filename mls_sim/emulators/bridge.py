@@ -99,7 +99,12 @@ class BridgeSim:
 
     ``pps_dropouts``: list of (start_ns, end_ns) true-time windows without PPS;
     ``pps_glitches``: true times of spurious PPS edges (tagged with the nearest second);
-    ``corrupt_every``: damage every N-th frame (bit flip, truncation or a bad CRC, cycling).
+    ``corrupt_every``: damage every N-th frame (bit flip, truncation or a bad CRC, cycling);
+    :meth:`corrupt_next` damages the next frames on request.
+    ``motion``: the IMU truth, either (gyro sinusoids, accel sinusoids) per sensor axis or a callable
+    ``(t0_ns, t1_ns) -> (mean rate rad/s [3], mean specific force m/s² [3])`` over each interval
+    (the simulator's trajectory); ``mag_field_t``: a constant field (T, sensor axes) or a callable
+    ``t_ns -> field``.
     """
 
     def __init__(self, t_start_ns: int, timing: RotationTiming | None = None, drift_ppm: float = 20.0,
@@ -122,8 +127,11 @@ class BridgeSim:
         self.pps_dropouts = list(pps_dropouts or [])
         self.pps_glitches = sorted(pps_glitches or [])
         self.corrupt_every = corrupt_every
-        self.gyro_model, self.accel_model = motion or default_motion()
-        self.mag_field = np.asarray(mag_field_t, float)
+        self.motion_fn = motion if callable(motion) else None
+        self.gyro_model, self.accel_model = (None, None) if self.motion_fn else (motion or default_motion())
+        self.mag_fn = mag_field_t if callable(mag_field_t) else None
+        self.mag_field = None if self.mag_fn else np.asarray(mag_field_t, float)
+        self._corrupt_pending = 0
         self.imu_seq = 0
         self.pps_count = 0
         self.frames_sent = 0
@@ -167,10 +175,15 @@ class BridgeSim:
         dt = self.imu_period_ns * 1e-9
         t1 = (t_ns - self.t_start) * 1e-9
         t0 = t1 - dt
-        gyro = [m.mean(t0, t1) for m in self.gyro_model]
-        acc = [m.mean(t0, t1) for m in self.accel_model]
-        gi = [m.at(t1) for m in self.gyro_model]
-        ai = [m.at(t1) for m in self.accel_model]
+        if self.motion_fn is not None:
+            g, a = self.motion_fn(t_ns - self.imu_period_ns, t_ns)
+            gyro, acc = [float(x) for x in g], [float(x) for x in a]
+            gi, ai = gyro, acc
+        else:
+            gyro = [m.mean(t0, t1) for m in self.gyro_model]
+            acc = [m.mean(t0, t1) for m in self.accel_model]
+            gi = [m.at(t1) for m in self.gyro_model]
+            ai = [m.at(t1) for m in self.accel_model]
         w = encode_adis(gyro, acc, dt)
         wi = encode_adis(gi, ai, dt)
         temp_c = 31.0 + 0.5 * math.sin(t1 / 100.0)
@@ -192,9 +205,10 @@ class BridgeSim:
                 tr = Truth("imu", te, d["ticks"], d)
             elif kind == "mag":
                 ticks = self.osc.ticks(te)
-                xyz = encode_hmc(self.mag_field, 1)
+                f = np.asarray(self.mag_fn(te), float) if self.mag_fn else self.mag_field
+                xyz = encode_hmc(f, 1)
                 raw = self.enc.mag(ticks, xyz[0], xyz[1], xyz[2], 1, 1)
-                tr = Truth("mag", te, ticks, {"field_t": self.mag_field.copy()})
+                tr = Truth("mag", te, ticks, {"field_t": f.copy()})
             elif kind in ("pps", "glitch"):
                 edge = te + (self.rng.gauss(0.0, self.pps_jitter_ns) if kind == "pps" else 0.0)
                 ticks = self.osc.ticks(int(round(edge)))
@@ -211,12 +225,17 @@ class BridgeSim:
                 raw = self.enc.status(ticks, frames_sent=self.frames_sent)
                 tr = Truth("status", te, ticks, {})
             self.frames_sent += 1
-            if self.corrupt_every and self.frames_sent % self.corrupt_every == 0:
+            if self._corrupt_pending > 0 or (self.corrupt_every and self.frames_sent % self.corrupt_every == 0):
+                self._corrupt_pending = max(0, self._corrupt_pending - 1)
                 raw = self._corrupt(raw)
                 tr.data["corrupted"] = True
             out.append((raw, tr))
         self.t = t_ns
         return out
+
+    def corrupt_next(self, n: int = 1) -> None:
+        """Damage the next ``n`` frames (cycling bit flip, truncation, bad CRC)."""
+        self._corrupt_pending += int(n)
 
     def _corrupt(self, raw: bytes) -> bytes:
         self.corrupted += 1

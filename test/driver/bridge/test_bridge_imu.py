@@ -108,3 +108,25 @@ def test_processor_outputs_contract_messages_matching_truth():
         assert abs(t_ref - tr.t_ns) < 2000 and o.msg.source == f"scs:{tr.data['rotation']}"
     d = proc.diagnostics()
     assert d["lock state"] == "locked" and float(d["drift ppm"]) == pytest.approx(20, abs=0.5)
+
+
+def test_simulator_motion_source_and_corruption_on_request():
+    t0 = 1_765_000_000 * NS
+
+    def motion(a_ns, b_ns):          # a constant yaw rate and a level, still sensor
+        return (0.0, 0.0, 0.25), (0.0, 0.0, 9.80665)
+    sim = BridgeSim(t0, motion=motion, mag_field_t=lambda t: (1e-5, 0.0, -4e-5))
+    proc = BridgeProcessor()
+    outs = []
+    for raw, tr in sim.frames_until(t0 + 3 * NS):
+        outs += proc.feed(raw, tr.t_ns)
+    sim.corrupt_next(3)
+    for raw, tr in sim.frames_until(t0 + 3 * NS + 100_000_000):
+        outs += proc.feed(raw, tr.t_ns)
+    imu = [o for o in outs if o.topic == "/imu/data_raw"]
+    assert imu and all(abs(o.msg.angular_velocity.z - 0.25) < 2e-5 for o in imu)
+    assert all(abs(o.msg.linear_acceleration.z - 9.80665) < 5e-4 for o in imu)
+    mag = [o for o in outs if o.topic == "/imu/mag"][-1].msg.magnetic_field
+    assert (mag.x, mag.z) == pytest.approx((1e-5, -4e-5), abs=1e-7)
+    c = proc.decoder.counters
+    assert sim.corrupted == 3 and c["bad_crc"] + c["bad_length"] + c["unknown_type"] >= 2
