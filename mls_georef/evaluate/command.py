@@ -10,9 +10,9 @@ Inputs
   CLOUD        LAS/LAZ (extra dimensions kept; a 'range' dimension enables --range-bins),
                PLY (vertices), or a processed bag (its /points topic)
   --reference  a triangle mesh (PLY/OBJ/STL, e.g. a TLS mesh), a simulator scene YAML (its true
-               surfaces), or a reference point cloud (PLY without faces, LAS/LAZ, bag): a cloud is
-               fitted locally (plane through the k nearest reference points within --fit-radius,
-               distance along its normal)
+               surfaces; or a simulated bag with --reference-kind scene), or a reference point
+               cloud (PLY without faces, LAS/LAZ, bag): a cloud is fitted locally (plane through
+               the k nearest reference points within --fit-radius, distance along its normal)
   --two-pass   the reference is a second pass over the same place: reports the precision
                RMS/sqrt(2) under the stated equal-quality assumption (nearest point of the
                other pass, along its fitted normal, so its noise is not averaged away)
@@ -29,6 +29,7 @@ Outputs (in DIR)
 
 Examples
   mls evaluate out/cloud.las --reference tls_mesh.ply -o eval/ --clip 0.05
+  mls evaluate out/cloud.las --reference sim_bag --reference-kind scene -o eval/ --clip 0.05
   mls evaluate out/cloud.las --reference scenario.yaml -o eval/ --clip 0.1 \\
       --region facade_n=10,40,60,45 --range-bins 0,5,10,20,30
   mls evaluate passA/cloud.las --reference passB/cloud.las --two-pass -o eval_ab/ --clip 0.05

@@ -168,13 +168,23 @@ class CloudReference:
 
 
 def scene_mesh(path: str | Path):
-    """(vertices, faces, face kind labels or None) of a simulator scene YAML."""
+    """(vertices, faces, face kind labels or None) of a simulator scene YAML, or of the scene a
+    simulated bag stores in its metadata (custom_data ``mls.scene``)."""
     try:
-        from mls_sim.scene import load_scene
+        from mls_sim.scene import load_scene, scene_from_yaml
     except Exception as exc:  # noqa: BLE001 - any failure to import the simulator is the same user story
         raise EvalInputError(f"{path}: a scene reference needs mls_sim.scene, which does not import "
                              f"({type(exc).__name__}: {exc})") from None
-    scene = load_scene(path)
+    p = Path(path)
+    if is_bag(p):                                       # a simulated bag carries its scene
+        from mls.bags import open_bag
+        with open_bag(p) as bag:
+            text = bag.custom_data.get("mls.scene")
+        if not text:
+            raise EvalInputError(f"{p}: the bag's metadata has no mls.scene (not a simulated bag?)")
+        scene = scene_from_yaml(text, f"{p}:mls.scene")
+    else:
+        scene = load_scene(p)
     mesh = scene.to_mesh()
     V, F = mesh[0], mesh[1]
     label = None

@@ -118,3 +118,37 @@ def test_scene_reference_agrees_with_the_scene_distance():
     assert np.abs(res.distance_m - d_true).max() < 1e-6
     kinds = res.report["surface_kinds"]
     assert kinds["facade"]["all"]["count"] == 2000 and kinds["ground"]["all"]["count"] == 2000
+
+
+def test_scene_from_a_simulated_bag_metadata(tmp_path):
+    try:
+        from mls_sim.scene import Scene
+    except Exception as exc:
+        pytest.skip(f"mls_sim.scene does not import ({type(exc).__name__}: {exc})")
+    from mls.bags import BagWriter
+    from mls_georef.evaluate.reference import load_reference
+    scene = Scene.from_dict({"ground": {"z_m": 0.5}})
+    with BagWriter(tmp_path / "bag", custom_data={"mls.scene": scene.to_yaml()}) as w:
+        w.add_topic("/points", "sensor_msgs/msg/PointCloud2")
+    ref = load_reference(tmp_path / "bag", kind="scene")
+    d = ref.signed_distance(np.array([[1.0, 2.0, 0.75], [3.0, -4.0, 0.25]])).distance_m
+    assert d == pytest.approx([0.25, -0.25], abs=1e-12)
+    with BagWriter(tmp_path / "plain") as w:
+        w.add_topic("/points", "sensor_msgs/msg/PointCloud2")
+    with pytest.raises(EvalInputError, match="no mls.scene"):
+        load_reference(tmp_path / "plain", kind="scene")
+
+
+def test_huge_and_tiny_triangles_are_sampled_within_budget():
+    from eval_reference_impl import brute_unsigned
+    from mls_georef.evaluate.c2m import SAMPLE_BUDGET, TriangleMesh
+    rng = np.random.default_rng(8)
+    ground_v = np.array([[-500.0, -500, 0], [500, -500, 0], [500, 500, 0], [-500, 500, 0]])
+    small_v = rng.uniform(-5, 5, (300, 3)) + [0, 0, 1]
+    V = np.concatenate([ground_v, small_v])
+    F = np.concatenate([[[0, 1, 2], [0, 2, 3]], 4 + rng.integers(0, 300, (200, 3))])
+    F = F[(F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 0] != F[:, 2])]
+    m = TriangleMesh(V, F)
+    assert len(m.samples) <= max(4 * len(F), SAMPLE_BUDGET) + 2 * len(F) and m.cover_radius < 10.0
+    P = np.concatenate([rng.uniform(-400, 400, (200, 3)) * [1, 1, 0.01], rng.uniform(-6, 6, (200, 3))])
+    assert np.abs(np.abs(m.distance(P).distance_m) - brute_unsigned(P, V, F)).max() < 1e-9
