@@ -12,6 +12,7 @@
 """
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 from typing import Any, Iterable
@@ -211,10 +212,38 @@ def georeference_bag(bag: str | Path | Bag, trajectory: Trajectory | PoseTable, 
                                + (f" ({b.damage})" if b.damage else ""))
         if want_truth and truth_map:
             cloud.extra.update(_truth_match(cloud, truth_map))
+            cloud.extra["calibration_is_truth"] = _calibration_is_truth(b, calibration)
+            if params.noise.include_calibration and len(cloud):
+                # the random part of sigma (without the calibration term): what a single simulated
+                # bag can check against its truth when its calibration has no error
+                nm = dataclasses.replace(params.noise, include_calibration=False)
+                cloud.extra["sigma_without_calibration"] = _sigma_of_cloud(cloud, pt, calibration, nm)
         return cloud
     finally:
         if own:
             b.close()
+
+
+def _calibration_is_truth(bag: Bag, calibration: Calibration) -> bool | None:
+    """True when the bag's true calibration (mls.truth_calibration) equals the one used."""
+    from mls_georef.calibration import CalibrationError, parse_calibration
+
+    text = bag.custom_data.get(contract.META_TRUTH_CALIBRATION)
+    if not text:
+        return None
+    try:
+        tc = parse_calibration(text, contract.META_TRUTH_CALIBRATION)
+    except CalibrationError:
+        return None
+    return bool(np.allclose(tc.lever_arm_m, calibration.lever_arm_m, atol=1e-9, rtol=0)
+                and np.allclose(tc.boresight_deg, calibration.boresight_deg, atol=1e-9, rtol=0))
+
+
+def _sigma_of_cloud(cloud: Cloud, pt: PoseTable, calibration: Calibration, noise) -> np.ndarray:
+    ang = np.radians(cloud.scan_angle_deg.astype(float))
+    ret = Returns(np.zeros(len(cloud), np.int32), cloud.step, cloud.t_ns, cloud.range_m.astype(float), ang,
+                  cloud.intensity, np.zeros(1, np.int64))
+    return point_sigma(ret, pt, calibration, noise).astype(np.float32)
 
 
 def _truth_match(cloud: Cloud, truth_map: dict) -> dict:
@@ -265,6 +294,15 @@ def truth_summary(cloud: Cloud, bins_m=(0.0, 2.0, 5.0, 10.0, 20.0, 30.0)) -> dic
                           "rms": float(np.sqrt(np.mean(e3**2))), "p95": float(np.percentile(e3, 95))}}
     if np.all(np.isfinite(cloud.sigma[ok])):
         out["sigma_consistency"] = consistency(err[ok], cloud.sigma[ok], cloud.range_m[ok], bins_m)
+    s_rand = cloud.extra.get("sigma_without_calibration")
+    if s_rand is not None:
+        out["sigma_consistency_without_calibration"] = consistency(err[ok], s_rand[ok], cloud.range_m[ok], bins_m)
+    cal_truth = cloud.extra.get("calibration_is_truth")
+    out["calibration_is_truth"] = cal_truth
+    # which check is meaningful: with an error-free calibration the calibration term of sigma
+    # is not realised in the errors (one bag is one draw of a systematic error)
+    out["sigma_check"] = ("sigma_consistency_without_calibration" if cal_truth and s_rand is not None
+                          else "sigma_consistency")
     return out
 
 
