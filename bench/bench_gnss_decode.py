@@ -67,6 +67,26 @@ def main() -> int:
         print(f"{name:32s} {fps:10.0f} {bps / 1e6:7.2f} {dev_fps:15.0f} {dev_bps:10.0f} {ratio:8.0f}x "
               f"{bps / BAUD_BYTES_S:10.0f}x")
 
+    # stamps: each solution's stamp vs its true epoch (10 Hz grid + a random sub-ms offset per epoch,
+    # which NovAtel's ms time tags cannot carry; NMEA and UBX carry it exactly)
+    import random
+    rng = random.Random(7)
+    t0 = 1_765_000_000 * 10 ** 9
+    sims = [SimSolution(t0 + k * 100_000_000 + rng.randrange(1_000_000), 48.0, 9.0, 400.0,
+                        baseline_enu_m=(0.0, 1.0, 0.0)) for k in range(args.epochs)]
+    for name, fmt, binary, quantum in (("NMEA", "nmea", False, 1), ("UBX", "ubx", False, 1),
+                                       ("NovAtel", "novatel", True, 1_000_000)):
+        dec = GnssDecoder()
+        sols = dec.feed(b"".join(f for s in sims for f in encode(s, fmt, novatel_binary=binary))) + dec.flush()
+        by_t = {}
+        for s in sols:
+            by_t.setdefault(type(s).__name__, []).append(s.t_ns)
+        errs = [abs(t - (e.t_ns + quantum // 2) // quantum * quantum) for ts in by_t.values()
+                for t, e in zip(ts, sims)]
+        assert all(len(ts) == len(sims) for ts in by_t.values())
+        print(f"stamps {name:8s}: {len(errs)} solutions, max |stamp - epoch| = {max(errs)} ns"
+              + ("  (vs the epoch rounded to the format's 1 ms)" if quantum > 1 else "  (vs the true epoch)"))
+
     # record -> message cost, per solution (the node's other per-epoch work)
     data, _ = _stream("ubx", 500)
     sols = GnssDecoder().feed(data)

@@ -48,6 +48,11 @@ class GnssDecoderConfig:
     leap_seconds: int = 18
     heading2_length_sigma_m: float = 0.01
 
+    @classmethod
+    def from_system(cls, system, **overrides) -> "GnssDecoderConfig":
+        """From a :class:`mls.config.SystemConfig` (``gnss.leap_seconds``) plus overrides."""
+        return cls(leap_seconds=int(system["gnss"]["leap_seconds"]), **overrides)
+
 
 @dataclass
 class GnssCounters(FramerCounters):

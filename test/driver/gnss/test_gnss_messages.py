@@ -102,3 +102,12 @@ def test_hdt_heading_yaw():
     assert topic == contract.GNSS_HEADING.name
     assert math.degrees(math.atan2(y[0], y[1])) == pytest.approx(30.0)   # azimuth of body y
     assert r.as_euler("xyz", degrees=True)[2] == pytest.approx(-30.0)
+
+
+def test_configs_from_the_system_yaml():
+    from mls.config import system_from_dict
+    from mls_driver.gnss import GnssDecoderConfig
+    sysc = system_from_dict({"gnss": {"antenna_lever_arm_m": [0, 0, 0.3], "baseline_body_m": [0.1, 1.2, 0],
+                                      "leap_seconds": 17}})
+    assert GnssDecoderConfig.from_system(sysc).leap_seconds == 17
+    assert GnssMessageConfig.from_system(sysc, accept_float_baseline=True).baseline_body_m == (0.1, 1.2, 0.0)
