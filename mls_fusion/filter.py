@@ -164,6 +164,7 @@ class FusionFilter:
         self._mags: list = []            # recent (t, field)
         self._zupt_next_check: int | None = None
         self._last_zupt_t = -_BIG
+        self._last_zaru = -_BIG
 
     @classmethod
     def from_system(cls, system, keep_history: bool = False) -> "FusionFilter":
@@ -369,6 +370,14 @@ class FusionFilter:
             if self.initialized and self._stationary(tc, self.p.zupt_window_ns):
                 self._count("zupt_detected")
                 self._insert("zupt", tc, None)
+                if self.p.zaru_enabled and tc - self._last_zaru >= self.p.zupt_window_ns:
+                    # zero angular rate over the (non-overlapping) still window: the gyro biases
+                    i0, i1 = self._window(tc, self.p.zupt_window_ns)
+                    buf = self._imu
+                    T = float(buf.arr["dt"][i0:i1].sum()) * 1e-9
+                    wm = buf.arr["dth"][i0:i1].sum(0) / T
+                    self._last_zaru = tc
+                    self._insert("zaru", tc, (wm, T))
 
     # ------------------------------------------------------------------ measurement input
     def add_gnss(self, t_ns: int, lat_deg: float, lon_deg: float, h_m: float, cov_enu_m2=None) -> bool:
@@ -483,7 +492,7 @@ class FusionFilter:
 
     @staticmethod
     def _order(kind: str) -> int:
-        return {"gnss": 0, "baseline": 1, "mag": 2, "zupt": 3}.get(kind, 9)
+        return {"gnss": 0, "baseline": 1, "mag": 2, "zupt": 3, "zaru": 4}.get(kind, 9)
 
     # ------------------------------------------------------------------ initialization
     def initialize(self, t_ns: int, lat_deg: float, lon_deg: float, h_m: float, vel_enu, att_bn: Rotation,
@@ -772,6 +781,16 @@ class FusionFilter:
                 return
             r, H = M.zero_velocity(x)
             self._update("zupt", r, H, np.eye(3) * p.zupt_sigma**2, self._gate[3])
+        elif kind == "zaru":
+            if float(np.linalg.norm(x[3:6])) > p.zupt_max_speed:
+                if self._cur_seq not in self._seen:
+                    self._seen.add(self._cur_seq)
+                    self._count("zaru_skipped_moving")
+                return
+            wm, T = payload
+            r, H = M.zero_rate(x, wm)
+            R = np.eye(3) * (p.gyro_arw**2 / T + p.zaru_sigma**2)
+            self._update("zaru", r, H, R, self._gate[3])
 
     # ------------------------------------------------------------------ outputs
     def _emit(self) -> None:

@@ -55,3 +55,20 @@ def zero_velocity(x: np.ndarray):
     H = np.zeros((3, NE))
     H[:, 3:6] = np.eye(3)
     return -x[3:6].copy(), H
+
+
+def zero_rate(x: np.ndarray, gyro_mean: np.ndarray):
+    """Zero angular rate w.r.t. the earth while stationary: the mean raw gyro [rad/s] over a still
+    window against bias + (1 + scale) * R_b^n^T w_ie^n."""
+    from mls.earth import OMEGA_IE
+
+    C = dcm_bn(x)
+    wie = np.array([0.0, OMEGA_IE * math.cos(x[0]), OMEGA_IE * math.sin(x[0])])
+    wb = C.T @ wie
+    s = 1.0 + x[16:19]
+    h = x[10:13] + s * wb
+    H = np.zeros((3, NE))
+    H[:, 9:12] = np.eye(3)
+    H[:, 15:18] = np.diag(wb)
+    H[:, 6:9] = s[:, None] * (C.T @ skew(wie))
+    return gyro_mean - h, H

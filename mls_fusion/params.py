@@ -76,6 +76,8 @@ FUSION_SCHEMA: dict = {
         "accel_std_max_m_s2": Field("float", default=0.08, min=0.0),
         "sigma_m_s": Field("float", default=0.01, min=1e-5),
         "max_speed_m_s": Field("float", default=0.3, min=0.0, doc="no ZUPT while the estimate moves faster"),
+        "zero_rate": Field("bool", default=True, doc="also a zero angular rate update per still window"),
+        "zero_rate_sigma_deg_s": Field("float", default=0.01, min=0.0, doc="residual body motion (sway) allowed"),
         "period_s": Field("float", default=0.1, min=0.005),
     },
     "init": {
@@ -136,6 +138,8 @@ class FusionParams:
     zupt_accel_std_max: float = 0.08
     zupt_sigma: float = 0.01
     zupt_max_speed: float = 0.3
+    zaru_enabled: bool = True
+    zaru_sigma: float = math.radians(0.01)
     zupt_period_ns: int = 100_000_000
     # init
     init_static_ns: int = 1_000_000_000
@@ -217,6 +221,7 @@ def params_from_system(system: SystemConfig | None, source: str | None = None) -
         zupt_enabled=f["zupt"]["enabled"], zupt_window_ns=_ns(f["zupt"]["window_s"]),
         zupt_gyro_max=math.radians(f["zupt"]["gyro_max_deg_s"]), zupt_accel_std_max=f["zupt"]["accel_std_max_m_s2"],
         zupt_sigma=f["zupt"]["sigma_m_s"], zupt_max_speed=f["zupt"]["max_speed_m_s"],
+        zaru_enabled=f["zupt"]["zero_rate"], zaru_sigma=math.radians(f["zupt"]["zero_rate_sigma_deg_s"]),
         zupt_period_ns=_ns(f["zupt"]["period_s"]),
         init_static_ns=_ns(f["init"]["static_s"]), init_walking_ns=_ns(f["init"]["walking_s"]),
         init_sigma_vel_static=f["init"]["sigma_vel_static_m_s"], init_sigma_vel_moving=f["init"]["sigma_vel_moving_m_s"],

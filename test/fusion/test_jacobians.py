@@ -94,3 +94,13 @@ def test_transition_matches_nonlinear_propagation():
         err = np.abs(col - Phi[:, j])
         tol = 0.01 * np.abs(Phi[:, j]).max() + 1e-7 * np.array([1.0] * 6 + [1e-3] * 15) / 1e-3
         assert (err <= tol).all(), (j, np.round(col, 6), np.round(Phi[:, j], 6))
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_zero_rate_jacobian(seed):
+    x = state(seed)
+    wm = np.array([1e-4, -2e-4, 3e-5])
+    r, H = M.zero_rate(x, wm)
+    Hn = numeric_H(lambda xx: M.zero_rate(xx, wm)[0], x)
+    np.testing.assert_allclose(H, Hn, atol=1e-10, rtol=1e-6)
+    assert np.abs(H[:, 6:9]).max() > 1e-6
