@@ -92,3 +92,27 @@ def raycast_kernel(o, d, max_range, poly_idx, pn, pd0, pc, pu, pv, puv, pedge, p
         n_out[i, 0] = bnx
         n_out[i, 1] = bny
         n_out[i, 2] = bnz
+
+
+@njit(cache=True, nogil=True)
+def rays_kernel(c, lever, dir_b, o_out, d_out):
+    """Rays of the scanner steps: c (N, 6) = x, y, z, roll, pitch, yaw of base_link in map at each
+    step's time; step k uses dir_b[k % len(dir_b)] (base_link). origin = p + R lever, dir = R dir_b,
+    R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    m = dir_b.shape[0]
+    for i in range(c.shape[0]):
+        cr, sr = math.cos(c[i, 3]), math.sin(c[i, 3])
+        cp, sp = math.cos(c[i, 4]), math.sin(c[i, 4])
+        cy, sy = math.cos(c[i, 5]), math.sin(c[i, 5])
+        r00, r01, r02 = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
+        r10, r11, r12 = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+        r20, r21, r22 = -sp, cp * sr, cp * cr
+        lx, ly, lz = lever[0], lever[1], lever[2]
+        o_out[i, 0] = c[i, 0] + r00 * lx + r01 * ly + r02 * lz
+        o_out[i, 1] = c[i, 1] + r10 * lx + r11 * ly + r12 * lz
+        o_out[i, 2] = c[i, 2] + r20 * lx + r21 * ly + r22 * lz
+        k = i % m
+        bx, by, bz = dir_b[k, 0], dir_b[k, 1], dir_b[k, 2]
+        d_out[i, 0] = r00 * bx + r01 * by + r02 * bz
+        d_out[i, 1] = r10 * bx + r11 * by + r12 * bz
+        d_out[i, 2] = r20 * bx + r21 * by + r22 * bz

@@ -383,6 +383,18 @@ def range_sigma(d: np.ndarray, p: dict) -> np.ndarray:
     return p["range_noise_m"] + p["range_noise_slope_mm_per_m"] * 1e-3 * np.maximum(d - p["range_noise_knee_m"], 0.0)
 
 
+def scanner_rays(motion: TruthMotion, t_s: np.ndarray, lever: np.ndarray, dir_b: np.ndarray):
+    """Ray origins and unit directions in map at step times t_s (len = k * len(dir_b), step-major):
+    origin = p(t) + R_b^map(t) lever, dir = R_b^map(t) dir_b (the truth pose at each step's time)."""
+    from mls_sim._raycast_kernel import rays_kernel
+
+    c = np.ascontiguousarray(motion.spline(t_s))
+    o = np.empty((len(t_s), 3))
+    d = np.empty((len(t_s), 3))
+    rays_kernel(c, np.ascontiguousarray(lever, float), np.ascontiguousarray(dir_b, float), o, d)
+    return o, d
+
+
 def scan_chunks(motion: TruthMotion, scene: Scene, p: dict, calib: dict, duration_s: float, seed: int,
                 noise: bool = True, scans_per_chunk: int = 40, every: int = 1) -> Iterator[ScanChunk]:
     """The Hokuyo UTM-30LX-EW: per rotation, 1081 steps, step i at t_scs + scs_phase_s + i P/1440,
@@ -403,11 +415,9 @@ def scan_chunks(motion: TruthMotion, scene: Scene, p: dict, calib: dict, duratio
         ts = scs[c0:c0 + scans_per_chunk]
         n = len(ts)
         tt = (ts[:, None] + offs[None, :]).ravel()
-        pos, rb = motion.pose(tt)
-        orig = pos + rb @ lever
-        dirs = np.einsum("nij,nj->ni", rb, np.tile(dir_b, (n, 1)))
+        orig, dirs = scanner_rays(motion, tt, lever, dir_b)
         rng_t, sid, nrm = scene.raycast(orig, dirs, p["max_range_m"])
-        cosi = -np.einsum("ij,ij->i", nrm, dirs)
+        cosi = -(nrm[:, 0] * dirs[:, 0] + nrm[:, 1] * dirs[:, 1] + nrm[:, 2] * dirs[:, 2])
         inc = np.arccos(np.clip(cosi, -1.0, 1.0))
         hit = np.isfinite(rng_t)
         ok = hit & (inc <= max_inc) & (rng_t >= p["min_range_m"])
