@@ -15,7 +15,7 @@ with white-FM and random-walk-FM process noise and a PPS measurement noise.
   uncertainty (:meth:`ClockModel.uncertainty_ns`) grows with the process noise; the state is
   ``holdover`` once no PPS was accepted for ``holdover_after_s``.
 * On re-lock, the Kalman update moves the mapping at the PPS by ``K_theta · innovation`` with
-  ``0 < K_theta < 1``, i.e. never more than the error it had.
+  ``0 < K_theta < 1``, i.e. never more than the error it had (to within the PPS noise, ~50 ns).
 
 Times: GPS nanoseconds since 1980-01-06 (:meth:`ticks_to_gps_ns`) or the contract's time base,
 UTC Unix ns (:meth:`ticks_to_time_ns`), with leap seconds from the receiver when it sends them.

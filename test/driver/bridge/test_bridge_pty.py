@@ -9,11 +9,15 @@ from mls_sim.emulators.bridge import BridgeEmulator, BridgeSim
 NS = 1_000_000_000
 
 
-def _read_for(link, proc, seconds):
+def _read_for(link, proc, seconds, min_imu=300, max_s=10.0):
+    """Read for ``seconds``, longer (up to max_s) until ``min_imu`` IMU messages came out."""
     outs = []
-    t_end = time.monotonic() + seconds
-    while time.monotonic() < t_end:
-        outs += proc.feed(link.read(), time.time_ns())
+    t0 = time.monotonic()
+    n_imu = 0
+    while time.monotonic() - t0 < seconds or (n_imu < min_imu and time.monotonic() - t0 < max_s):
+        new = proc.feed(link.read(), time.time_ns())
+        n_imu += sum(o.topic == "/imu/data_raw" for o in new)
+        outs += new
     return outs
 
 

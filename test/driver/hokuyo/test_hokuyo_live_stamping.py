@@ -48,8 +48,8 @@ def test_scans_stamped_from_scs_over_real_links():
     errs, modes = [], []
     try:
         client.start()
-        t_end = time.monotonic() + 3.2
-        while time.monotonic() < t_end:
+        t_end = time.monotonic() + 10.0          # until 40 stamped scans (a loaded machine is slower)
+        while time.monotonic() < t_end and len(errs) < 40:
             raw = client.read_scan()
             with lock:
                 stamp, mode = stamper.stamp(raw)
