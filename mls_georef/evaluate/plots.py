@@ -36,15 +36,19 @@ def histogram_png(d: np.ndarray, path: Path, clip_m: float | None, title: str = 
 
 
 def planview_png(xyz: np.ndarray, d: np.ndarray, path: Path, clip_m: float | None, max_points: int = 400_000) -> None:
-    """Plan view (x east, y north) coloured by the signed distance (mm); beyond the clip and
-    without reference in grey."""
+    """Plan view (x east, y north) coloured by the signed distance (mm, scale +-3 std, saturating);
+    points beyond the clip and without reference in grey."""
     n = len(xyz)
     sel = np.arange(n) if n <= max_points else np.random.default_rng(0).choice(n, max_points, replace=False)
     x, y, dd = xyz[sel, 0], xyz[sel, 1], d[sel]
     fin = np.isfinite(dd)
-    lim = clip_m if clip_m is not None else (3 * np.nanstd(dd) if fin.any() else 1.0)
-    lim = lim if lim and np.isfinite(lim) and lim > 0 else 1e-3
-    col = fin & (np.abs(dd) <= lim)
+    inside = fin & (np.abs(dd) <= clip_m) if clip_m is not None else fin
+    # colour scale: +-3 std of the (clipped) distances, saturating; grey beyond the clip
+    lim = 3.0 * float(np.std(dd[inside])) if inside.any() else 1e-3
+    if clip_m is not None:
+        lim = min(lim, clip_m)
+    lim = lim if np.isfinite(lim) and lim > 0 else 1e-3
+    col = inside
     fig, ax = plt.subplots(figsize=(7, 6), dpi=120)
     ax.scatter(x[~col], y[~col], s=0.3, c="0.75", lw=0, rasterized=True, label="beyond clip / no reference")
     order = np.argsort(np.abs(dd[col]))
@@ -54,7 +58,8 @@ def planview_png(xyz: np.ndarray, d: np.ndarray, path: Path, clip_m: float | Non
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title("plan view, coloured by signed distance")
+    ax.set_title("plan view, coloured by signed distance" + (f" (grey: |d| > {clip_m:g} m or no reference)"
+                                                            if clip_m is not None else ""), fontsize=9)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
