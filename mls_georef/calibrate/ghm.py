@@ -570,9 +570,11 @@ def initial_x(prob: CalibrationProblem) -> np.ndarray:
 def adjust(prob: CalibrationProblem, factors: dict[str, float] | None = None, *,
            max_iter: int = 30, tol: float = 1e-8, max_rows: int = 262144,
            x_start: np.ndarray | None = None, l0_start: dict | None = None,
-           check: bool = True, statistics: bool = True, design: bool = False) -> AdjustmentResult:
+           check: bool = True, statistics: bool = True, design: bool = False,
+           rel_tol: float = 1e-3, reuse_rows: int = 2_000_000) -> AdjustmentResult:
     """Run the Gauss-Helmert adjustment; ``factors``: variance factor per group (σ² multiplier of
-    the a-priori σ, default 1). Raises DegenerateGeometryError / AdjustmentError."""
+    the a-priori σ, default 1). Iterates until every update is below ``rel_tol`` of its
+    parameter's σ (or below ``tol`` in m/rad). Raises DegenerateGeometryError / AdjustmentError."""
     factors = dict(factors or {})
     if check:
         precheck(prob)
@@ -592,7 +594,9 @@ def adjust(prob: CalibrationProblem, factors: dict[str, float] | None = None, *,
         if it == 1 and check:
             warnings += _rank_check(N, C, lay, prob)
         try:
-            dx, _ = _solve_bordered(N, C, -nv, -wc)
+            dx, K = _solve_bordered(N, C, -nv, -wc)
+            sk = _bordered(N, C)[1][:u]
+            qd = np.abs(np.diag(scipy.linalg.inv(K))[:u]) * sk ** 2   # diag Q_xx (a-priori σ²)
         except (np.linalg.LinAlgError, ValueError) as exc:
             _rank_check(N, C, lay, prob)
             raise AdjustmentError(f"normal equations could not be solved ({exc})") from None
@@ -605,18 +609,23 @@ def adjust(prob: CalibrationProblem, factors: dict[str, float] | None = None, *,
                 kk = -lin.M * (lin.A @ dx[ch[1]] + lin.w)
                 blk.l0[ch[0]] = blk.l[ch[0]] + lin.Bq * kk[:, None]
         x = x + dx
-        if np.max(np.abs(dx)) < tol:
+        # converged when the update is below rel_tol of every parameter's σ (or below tol)
+        if np.max(np.abs(dx)) < tol or np.max(np.abs(dx) / np.sqrt(np.maximum(qd, 1e-300))) < rel_tol:
             break
     else:
         if np.max(np.abs(dx)) > 1e-6:
             raise AdjustmentError(f"no convergence after {max_iter} iterations (max |dx| = "
                                   f"{np.max(np.abs(dx)):.2e}); check approximate values and outliers")
-    return _finish(prob, lay, blocks, x, factors, it, warnings, statistics, design)
+    # large (streamed) problems: reuse the last normal matrix (at x − dx, |dx| < rel_tol·σ) for
+    # Q_xx instead of another pass over the data; Σ r_i = f then holds to ~rel_tol
+    reuse = N if sum(blk.n for blk in blocks) > reuse_rows else None
+    return _finish(prob, lay, blocks, x, factors, it, warnings, statistics, design, reuse)
 
 
-def _finish(prob, lay, blocks, x, factors, it, warnings, statistics, design=False) -> AdjustmentResult:
+def _finish(prob, lay, blocks, x, factors, it, warnings, statistics, design=False, N=None) -> AdjustmentResult:
     u = lay.u
-    N, _ = _accumulate(blocks, x, factors, u)
+    if N is None:
+        N, _ = _accumulate(blocks, x, factors, u)
     C, _ = _constraints(x, lay)
     K, sk = _bordered(N, C)
     try:
