@@ -32,6 +32,7 @@ class SerialLink:
         self.baudrate = int(baudrate)
         self.timeout_s = float(timeout_s)
         self.max_chunk = int(max_chunk)
+        self._is_socket = port.startswith("socket://")
         self._ser = None
 
     @property
@@ -54,6 +55,17 @@ class SerialLink:
         try:
             n = self._ser.in_waiting
             data = self._ser.read(min(max(1, n), self.max_chunk))
+            if data and self._is_socket:
+                # socket:// reports at most 1 byte waiting: drain the rest without blocking; a
+                # peer that closed meanwhile is reported on the next read, after these bytes
+                self._ser.timeout = 0
+                try:
+                    data += self._ser.read(self.max_chunk - len(data))
+                except (serial.SerialException, OSError):
+                    pass
+                finally:
+                    if self._ser is not None:
+                        self._ser.timeout = self.timeout_s
         except (serial.SerialException, OSError) as exc:
             self.close()
             raise DeviceGone(f"GNSS port {self.port}: device gone ({exc})") from None
