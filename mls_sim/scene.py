@@ -398,7 +398,8 @@ class Scene:
 
     # --- geometry -----------------------------------------------------------------------------
     def _cull(self, origins: np.ndarray, max_range: float) -> list[int]:
-        lo, hi = origins.min(axis=0), origins.max(axis=0)
+        lo = np.array([origins[:, k].min() for k in range(3)])   # column-wise: much faster than axis=0
+        hi = np.array([origins[:, k].max() for k in range(3)])
         gap = np.maximum(0.0, np.maximum(lo - self._centres, self._centres - hi))
         dist = np.linalg.norm(gap, axis=1) - self._radii
         idx = np.flatnonzero(dist <= max_range)

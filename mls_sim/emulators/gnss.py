@@ -402,12 +402,14 @@ class PtyGnssEmulator:
 
     ``device`` is the slave path a driver opens with pyserial. ``speed`` scales time (2 = twice as
     fast; 0 = as fast as possible). ``close_device()`` (or ``FaultPlan.close_after_s``) closes the
-    pty: the reader then sees the device vanish.
+    pty: the reader then sees the device vanish. With ``tcp=(host, port)`` (port 0: any free one)
+    the stream is served over TCP instead (every connected client gets it, like a receiver's
+    Ethernet port) and ``device`` is the pyserial URL ``socket://host:port``.
     """
 
     def __init__(self, solutions: Iterable[SimSolution], fmt: str = "nmea", *, speed: float = 1.0,
                  novatel_binary: bool = False, faults: FaultPlan | None = None, link: str | Path | None = None,
-                 start_delay_s: float = 0.0):
+                 start_delay_s: float = 0.0, tcp: tuple[str, int] | None = None):
         if fmt not in FORMATS:
             raise GnssEmulatorError(f"unknown GNSS format {fmt!r} (one of {', '.join(FORMATS)})")
         if speed < 0:
@@ -419,10 +421,24 @@ class PtyGnssEmulator:
         self.stats = EmulatorStats()
         self._solutions = iter(solutions)
         self._start_delay = start_delay_s
-        self._master, self._slave = os.openpty()
-        tty.setraw(self._slave)
-        os.set_blocking(self._master, False)
-        self.device = os.ttyname(self._slave)
+        self._server = None
+        self._clients: list = []
+        if tcp is not None:
+            import socket
+
+            try:
+                self._server = socket.create_server((tcp[0], int(tcp[1])))
+            except OSError as exc:
+                raise GnssEmulatorError(f"--tcp {tcp[0]}:{tcp[1]}: cannot listen ({exc})") from None
+            self._server.setblocking(False)
+            self._master, self._slave = self._server, None
+            self.device = f"socket://{tcp[0]}:{self._server.getsockname()[1]}"
+            link = None
+        else:
+            self._master, self._slave = os.openpty()
+            tty.setraw(self._slave)
+            os.set_blocking(self._master, False)
+            self.device = os.ttyname(self._slave)
         self.link = Path(link) if link else None
         if self.link is not None:
             if self.link.is_symlink() or self.link.exists():
@@ -446,12 +462,18 @@ class PtyGnssEmulator:
     def close_device(self) -> None:
         """Close the pty (both ends): the device is gone."""
         with self._lock:
-            for fd in (self._master, self._slave):
-                if fd is not None:
-                    try:
-                        os.close(fd)
-                    except OSError:
-                        pass
+            if self._server is not None:
+                for c in self._clients + [self._server]:
+                    c.close()
+                self._clients = []
+                self._server = None
+            else:
+                for fd in (self._master, self._slave):
+                    if fd is not None:
+                        try:
+                            os.close(fd)
+                        except OSError:
+                            pass
             self._master = self._slave = None
         if self.link is not None and self.link.is_symlink():
             self.link.unlink()
@@ -465,14 +487,34 @@ class PtyGnssEmulator:
         with self._lock:
             if self._master is None:
                 return
-            try:
-                n = os.write(self._master, data)
-            except BlockingIOError:
-                n = 0
-            except OSError:
-                n = 0
+            if self._server is not None:
+                n = self._send_tcp(data)
+            else:
+                try:
+                    n = os.write(self._master, data)
+                except OSError:  # BlockingIOError: the reader is not keeping up
+                    n = 0
             self.stats.bytes_written += n
             self.stats.bytes_dropped += len(data) - n
+
+    def _send_tcp(self, data: bytes) -> int:
+        while True:
+            try:
+                conn, _ = self._server.accept()
+            except (BlockingIOError, OSError):
+                break
+            conn.setblocking(False)
+            self._clients.append(conn)
+        sent = 0
+        for c in list(self._clients):
+            try:
+                sent = max(sent, c.send(data))
+            except BlockingIOError:
+                pass
+            except OSError:
+                self._clients.remove(c)
+                c.close()
+        return sent
 
     def wait(self, timeout: float | None = None) -> bool:
         """Wait until every solution is written (or the device closed)."""
@@ -533,6 +575,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fix", choices=_FIX_NAMES, default="fixed", help="synthetic solution type")
     parser.add_argument("--duration", type=float, default=None, help="synthetic stream length [s] (default: endless)")
     parser.add_argument("--link", metavar="PATH", help="also expose the pty as this symlink (e.g. /tmp/gnss0)")
+    parser.add_argument("--tcp", metavar="HOST:PORT",
+                        help="serve the stream over TCP instead of a pty (driver port socket://HOST:PORT)")
     parser.add_argument("--bad-checksum", type=float, default=0.0, metavar="P", help="per-frame probability")
     parser.add_argument("--truncate", type=float, default=0.0, metavar="P", help="per-frame probability")
     parser.add_argument("--garbage", type=float, default=0.0, metavar="P", help="per-frame probability")
@@ -552,8 +596,14 @@ def run(args: argparse.Namespace) -> int:
         sols = synthetic_solutions(args.lat, args.lon, args.height, rate_hz=args.rate, radius_m=args.radius,
                                    period_s=args.period, duration_s=args.duration, fix=args.fix)
     faults = FaultPlan(args.bad_checksum, args.truncate, args.garbage, args.close_after, args.seed)
+    tcp = None
+    if args.tcp:
+        host, _, port = args.tcp.rpartition(":")
+        if not host or not port.isdigit():
+            raise GnssEmulatorError(f"--tcp {args.tcp}: expected HOST:PORT, e.g. 127.0.0.1:5017")
+        tcp = (host, int(port))
     emu = PtyGnssEmulator(sols, args.format, speed=args.speed, novatel_binary=args.novatel_binary,
-                          faults=faults, link=args.link)
+                          faults=faults, link=args.link, tcp=tcp)
     where = f"{emu.device}" + (f" (link {emu.link})" if emu.link else "")
     print(f"GNSS emulator ({args.format}) on {where}; Ctrl-C to stop", flush=True)
     emu.start()
