@@ -5,7 +5,8 @@ ellipsoidal height [m], ENU sigmas [m], fix type, compass baseline primary -> se
 or ``--bag`` (``/gnss/fix`` and ``/gnss/baseline`` of a simulated bag), or a synthetic static or
 circular track around ``--lat/--lon``. Output: the receiver's byte stream, written in real time
 (``--speed`` > 1 for faster) to a pty whose slave path is printed (and symlinked with ``--link``),
-so a driver reads it through pyserial like a USB receiver.
+so a driver reads it through pyserial like a USB receiver (or, with ``--tcp HOST:PORT``, served
+over TCP like a receiver's Ethernet port: the driver opens ``socket://HOST:PORT``).
 
 Formats: nmea (GGA GST RMC ZDA HDT), novatel (BESTPOSA + HEADING2A, or binary with
 ``--novatel-binary``), ubx (NAV-PVT + NAV-RELPOSNED v1, NAV-TIMELS once per second), all (all three

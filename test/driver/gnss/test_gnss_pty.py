@@ -97,3 +97,21 @@ def test_tcp_socket_url_and_peer_close():
     th.join(2)
     srv.close()
     assert [x.t_ns for x in sols] == [s.t_ns, s.t_ns], (reader.decoder.counters, gone.value)
+
+
+def test_emulator_over_tcp_and_its_going_away():
+    t0 = 1_765_000_000 * NS
+    sims = list(synthetic_solutions(48.0, 9.0, 400.0, rate_hz=20.0, start_ns=t0, duration_s=0.5))
+    emu = PtyGnssEmulator(sims, "novatel", novatel_binary=True, speed=2.0, tcp=("127.0.0.1", 0), start_delay_s=0.3)
+    assert emu.device.startswith("socket://127.0.0.1:")
+    reader = GnssReader(SerialLink(emu.device, timeout_s=0.05).open(), GnssDecoder())
+    got = []
+    with emu:
+        t_end = time.monotonic() + 10
+        while len(got) < 2 * len(sims) and time.monotonic() < t_end:
+            got += reader.poll()[1]
+        assert [s.t_ns for s in got if isinstance(s, PositionSolution)] == [s.t_ns for s in sims]
+        emu.close_device()
+        with pytest.raises(DeviceGone, match=emu.device):
+            while time.monotonic() < t_end:
+                reader.poll()
