@@ -1,15 +1,15 @@
 """Emulate a GNSS receiver on a pseudo-terminal: NMEA, NovAtel or u-blox bytes of given solutions.
 
-Inputs: the simulator's solutions (:class:`SimSolution`: epoch as UTC Unix ns, WGS84 lat/lon [deg],
+Inputs: the simulator's solutions (SimSolution: epoch as UTC Unix ns, WGS84 lat/lon [deg],
 ellipsoidal height [m], ENU sigmas [m], fix type, compass baseline primary -> secondary in ENU [m]),
-or ``--bag`` (``/gnss/fix`` and ``/gnss/baseline`` of a simulated bag), or a synthetic static or
-circular track around ``--lat/--lon``. Output: the receiver's byte stream, written in real time
-(``--speed`` > 1 for faster) to a pty whose slave path is printed (and symlinked with ``--link``),
-so a driver reads it through pyserial like a USB receiver (or, with ``--tcp HOST:PORT``, served
-over TCP like a receiver's Ethernet port: the driver opens ``socket://HOST:PORT``).
+or --bag (/gnss/fix and /gnss/baseline of a simulated bag), or a synthetic static or
+circular track around --lat/--lon. Output: the receiver's byte stream, written in real time
+(--speed > 1 for faster) to a pty whose slave path is printed (and symlinked with --link),
+so a driver reads it through pyserial like a USB receiver (or, with --tcp HOST:PORT, served
+over TCP like a receiver's Ethernet port: the driver opens socket://HOST:PORT).
 
 Formats: nmea (GGA GST RMC ZDA HDT), novatel (BESTPOSA + HEADING2A, or binary with
-``--novatel-binary``), ubx (NAV-PVT + NAV-RELPOSNED v1, NAV-TIMELS once per second), all (all three
+--novatel-binary), ubx (NAV-PVT + NAV-RELPOSNED v1, NAV-TIMELS once per second), all (all three
 interleaved). Faults on request: bad checksums, truncated frames, garbage bytes (probabilities
 per frame), and closing the pty after some seconds (device gone).
 
@@ -607,6 +607,13 @@ def run(args: argparse.Namespace) -> int:
                           faults=faults, link=args.link, tcp=tcp)
     where = f"{emu.device}" + (f" (link {emu.link})" if emu.link else "")
     print(f"GNSS emulator ({args.format}) on {where}; Ctrl-C to stop", flush=True)
+    import signal
+
+    def _term(*_):  # SIGTERM (a test harness, systemd) stops like Ctrl-C: the link is removed
+        raise KeyboardInterrupt
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _term) if main_thread else None
     emu.start()
     try:
         while not emu.wait(0.5):
@@ -615,8 +622,25 @@ def run(args: argparse.Namespace) -> int:
         pass
     finally:
         emu.stop()
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
     st = emu.stats
     print(f"wrote {st.epochs} epochs, {st.frames} frames, {st.bytes_written} B ({st.bytes_dropped} B dropped); "
           f"faults: {st.faults.bad_checksum} bad checksum, {st.faults.truncated} truncated, {st.faults.garbage} garbage",
           flush=True)
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m mls_sim.emulators.gnss ...`` (the same as ``mls emulate gnss ...``)."""
+    parser = argparse.ArgumentParser(prog="mls emulate gnss")
+    add_arguments(parser)
+    try:
+        return run(parser.parse_args(argv))
+    except MlsError as exc:
+        print(f"mls emulate gnss: {exc}", flush=True)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

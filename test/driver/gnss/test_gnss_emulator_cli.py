@@ -80,3 +80,28 @@ def test_bag_to_pty_to_driver_reproduces_the_bag(tmp_path):
     for m, f in zip(base_msgs, fixes):
         p = m.pose.pose.position
         assert (p.x, p.y, p.z) == pytest.approx(f[4], abs=5e-5)
+
+
+def test_emulator_as_a_separate_process_feeds_the_driver(tmp_path):
+    """The emulator in its own process (as node tests will run it), read through its --link symlink."""
+    import subprocess
+    import sys
+    link = tmp_path / "gnss0"
+    proc = subprocess.Popen([sys.executable, "-m", "mls_sim.emulators.gnss", "--format", "nmea", "--rate", "20",
+                             "--duration", "3", "--link", str(link)], stdout=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert "GNSS emulator (nmea) on /dev/pts/" in line and str(link) in line
+        reader = GnssReader(SerialLink(str(link), timeout_s=0.05).open(), GnssDecoder())
+        got = []
+        t_end = time.monotonic() + 10
+        while len(got) < 10 and time.monotonic() < t_end:
+            got += [s for s in reader.poll()[1] if isinstance(s, PositionSolution)]
+        assert len(got) >= 10
+        steps = {b.t_ns - a.t_ns for a, b in zip(got, got[1:])}
+        assert steps == {50_000_000} and all(s.t_ns % 50_000_000 == 0 for s in got)   # the 20 Hz grid, exact
+        reader.link.close()
+    finally:
+        proc.terminate()
+        proc.wait(5)
+    assert proc.returncode == 0 and not link.is_symlink()   # SIGTERM stops it cleanly, link removed
