@@ -125,7 +125,7 @@ def pose_table_from_odometry(msgs: Iterable[Any]) -> PoseTable:
 # Whole bags
 # --------------------------------------------------------------------------------------------
 def _process_block(scans: list, pt: PoseTable, calibration: Calibration, params: GeorefParams,
-                   origin: MapOrigin, datum: str, totals: dict) -> Cloud:
+                   origin: MapOrigin, datum: str, totals: dict, sigma_random: bool = False) -> Cloud:
     batch = ScanBatch.from_messages(scans)
     keep, counts = batch_keep_mask(batch, params, calibration)
     for k, v in counts.items():
@@ -140,7 +140,11 @@ def _process_block(scans: list, pt: PoseTable, calibration: Calibration, params:
         return Cloud.empty(origin, datum)
     xyz, lev = georeference_returns(ret, pt, calibration, return_lever=True)
     sigma = point_sigma(ret, pt, calibration, params.noise, lever_map=lev)
-    return Cloud.from_returns(xyz, ret, sigma, origin, datum)
+    cloud = Cloud.from_returns(xyz, ret, sigma, origin, datum)
+    if sigma_random:
+        nm = dataclasses.replace(params.noise, include_calibration=False)
+        cloud.extra["sigma_without_calibration"] = point_sigma(ret, pt, calibration, nm, lever_map=lev).astype(np.float32)
+    return cloud
 
 
 def georeference_bag(bag: str | Path | Bag, trajectory: Trajectory | PoseTable, calibration: Calibration,
@@ -167,6 +171,7 @@ def georeference_bag(bag: str | Path | Bag, trajectory: Trajectory | PoseTable, 
         want_truth = truth and contract.TRUTH_POINTS.name in b.topics
         topics = [contract.SCAN.name] + ([contract.TRUTH_POINTS.name] if want_truth else [])
         totals: dict = {"scans": 0}
+        sig_rand = bool(want_truth and params.noise.include_calibration)
         parts: list[Cloud] = []
         truth_map: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         block: list = []
@@ -188,17 +193,17 @@ def georeference_bag(bag: str | Path | Bag, trajectory: Trajectory | PoseTable, 
                         continue
                     totals["scans"] += 1
                     if block and len(msg.ranges) != len(block[0].ranges):
-                        parts.append(_process_block(block, pt, calibration, params, origin, datum, totals))
+                        parts.append(_process_block(block, pt, calibration, params, origin, datum, totals, sig_rand))
                         block = []
                     block.append(msg)
                     if len(block) >= block_scans:
-                        parts.append(_process_block(block, pt, calibration, params, origin, datum, totals))
+                        parts.append(_process_block(block, pt, calibration, params, origin, datum, totals, sig_rand))
                         block = []
                         prog.update((t_rx - b.start_ns) / 1e9)
             except BagError as exc:
                 b.damage = (b.damage + "; " if b.damage else "") + str(exc)
             if block:
-                parts.append(_process_block(block, pt, calibration, params, origin, datum, totals))
+                parts.append(_process_block(block, pt, calibration, params, origin, datum, totals, sig_rand))
             prog.update(dur)
         cloud = Cloud.concatenate(parts, origin, datum)
         cloud.counts = totals
@@ -213,11 +218,11 @@ def georeference_bag(bag: str | Path | Bag, trajectory: Trajectory | PoseTable, 
         if want_truth and truth_map:
             cloud.extra.update(_truth_match(cloud, truth_map))
             cloud.extra["calibration_is_truth"] = _calibration_is_truth(b, calibration)
-            if params.noise.include_calibration and len(cloud):
+            if sig_rand:
                 # the random part of sigma (without the calibration term): what a single simulated
                 # bag can check against its truth when its calibration has no error
-                nm = dataclasses.replace(params.noise, include_calibration=False)
-                cloud.extra["sigma_without_calibration"] = _sigma_of_cloud(cloud, pt, calibration, nm)
+                cloud.extra["sigma_without_calibration"] = np.concatenate(
+                    [p.extra["sigma_without_calibration"] for p in parts if len(p)] or [np.zeros(0, np.float32)])
         return cloud
     finally:
         if own:
@@ -239,13 +244,6 @@ def _calibration_is_truth(bag: Bag, calibration: Calibration) -> bool | None:
                 and np.allclose(tc.boresight_deg, calibration.boresight_deg, atol=1e-9, rtol=0))
 
 
-def _sigma_of_cloud(cloud: Cloud, pt: PoseTable, calibration: Calibration, noise) -> np.ndarray:
-    ang = np.radians(cloud.scan_angle_deg.astype(float))
-    ret = Returns(np.zeros(len(cloud), np.int32), cloud.step, cloud.t_ns, cloud.range_m.astype(float), ang,
-                  cloud.intensity, np.zeros(1, np.int64))
-    return point_sigma(ret, pt, calibration, noise).astype(np.float32)
-
-
 def _truth_match(cloud: Cloud, truth_map: dict) -> dict:
     """Match the cloud's points to the true hit points by scan stamp and step.
 
@@ -253,29 +251,29 @@ def _truth_match(cloud: Cloud, truth_map: dict) -> dict:
     /truth/points carries them, 'truth_incidence' [rad], 'truth_surface_id', 'truth_range' (N,)."""
     n = len(cloud)
     err = np.full((n, 3), np.nan)
-    extra: dict[str, np.ndarray] = {}
-    if not n:
+    if not n or not truth_map:
         return {"truth_error": err}
-    order = np.argsort(cloud.scan_stamp_ns, kind="stable")
-    stamps = cloud.scan_stamp_ns[order]
-    bounds = np.flatnonzero(np.diff(stamps)) + 1
-    for grp in np.split(order, bounds):
-        tr = truth_map.get(int(cloud.scan_stamp_ns[grp[0]]))
-        if tr is None:
-            continue
-        steps, xyz, fields = tr
-        srt = np.argsort(steps)
-        pos = np.clip(np.searchsorted(steps[srt], cloud.step[grp]), 0, len(srt) - 1)
-        hit = steps[srt][pos] == cloud.step[grp]
-        sel = srt[pos[hit]]
-        err[grp[hit]] = cloud.xyz[grp[hit]] - xyz[sel]
-        for k, v in fields.items():
-            if k not in extra:
-                extra[k] = np.full(n, np.nan) if v.dtype.kind == "f" else np.full(n, -1, np.int64)
-            extra[k][grp[hit]] = v[sel]
+    stamps = np.array(sorted(truth_map), np.int64)
+    steps = np.concatenate([truth_map[s][0] for s in stamps])
+    xyz = np.concatenate([truth_map[s][1] for s in stamps])
+    scan_of = np.repeat(np.arange(len(stamps)), [len(truth_map[s][0]) for s in stamps])
+    key_t = scan_of.astype(np.int64) * 65536 + steps
+    order = np.argsort(key_t, kind="stable")
+    key_t = key_t[order]
+    si = np.clip(np.searchsorted(stamps, cloud.scan_stamp_ns), 0, len(stamps) - 1)
+    known = stamps[si] == cloud.scan_stamp_ns
+    key_c = si.astype(np.int64) * 65536 + cloud.step
+    pos = np.clip(np.searchsorted(key_t, key_c), 0, len(key_t) - 1)
+    hit = known & (key_t[pos] == key_c)
+    sel = order[pos[hit]]
+    err[hit] = cloud.xyz[hit] - xyz[sel]
     out = {"truth_error": err}
-    for k, v in extra.items():
-        out["truth_" + ("range" if k == "range_true" else k)] = v
+    names = set.intersection(*[set(truth_map[s][2]) for s in stamps])
+    for k in sorted(names):
+        v = np.concatenate([truth_map[s][2][k] for s in stamps])
+        col = np.full(n, np.nan) if v.dtype.kind == "f" else np.full(n, -1, np.int64)
+        col[hit] = v[sel]
+        out["truth_" + ("range" if k == "range_true" else k)] = col
     return out
 
 
@@ -345,7 +343,7 @@ def write_products(cloud: Cloud, outdir: str | Path, origin: MapOrigin | None = 
     return summary
 
 
-def write_truth_figure(cloud: Cloud, path: str | Path) -> None:
+def write_truth_figure(cloud: Cloud, path: str | Path, max_points: int = 500_000) -> None:
     """Per-point truth errors: histogram of the 3-D error and error/sigma against range."""
     import matplotlib
 
@@ -353,7 +351,9 @@ def write_truth_figure(cloud: Cloud, path: str | Path) -> None:
     import matplotlib.pyplot as plt
 
     err = cloud.extra["truth_error"]
-    ok = np.all(np.isfinite(err), axis=1)
+    ok = np.flatnonzero(np.all(np.isfinite(err), axis=1))
+    if len(ok) > max_points:   # a fixed subset is plenty for histograms and bin RMS
+        ok = np.sort(np.random.default_rng(0).choice(ok, max_points, replace=False))
     e3 = np.linalg.norm(err[ok], axis=1)
     r = cloud.range_m[ok]
     s = cloud.sigma[ok].astype(float)
@@ -429,7 +429,7 @@ def _stats(x: np.ndarray) -> dict:
             "rms_m": float(np.sqrt(np.mean(x**2))), "p95_abs_m": float(np.percentile(a, 95))}
 
 
-def scene_distance_summary(cloud: Cloud, scene: Any, max_points: int = 2_000_000, seed: int = 0) -> dict:
+def scene_distance_summary(cloud: Cloud, scene: Any, max_points: int = 200_000, seed: int = 0) -> dict:
     """Signed distance of the points to the true scene surfaces (``scene.distance(points)`` of
     mls_sim): mean, median, RMS, p95 of |d| [m], overall and per surface kind. At most
     ``max_points`` (a fixed random subset) are evaluated."""
