@@ -16,8 +16,8 @@ Time (all integer ns, exact): UTC Unix time of each solution's own epoch.
   the next epoch begins or on :meth:`GnssDecoder.flush`.
 - UBX: NAV-PVT from its UTC fields (y-m-d h:m:s + nano) when valid, else from iTOW; NAV-RELPOSNED
   takes the stamp of the NAV-PVT with the same iTOW, else iTOW in the GPS week nearest the latest
-  known time. GPS -> UTC uses the leap seconds from NAV-TIMELS / NAV-TIMEGPS when they are
-  valid, else ``GnssDecoderConfig.leap_seconds``.
+  known time. GPS -> UTC uses the leap seconds the receiver reports when valid (UBX NAV-TIMELS /
+  NAV-TIMEGPS, NovAtel TIME), else ``GnssDecoderConfig.leap_seconds``.
 - NovAtel: GPS week + milliseconds of week from the log header (resolution 1 ms).
 
 Bad input never raises: every frame failing its checksum, framing or field parsing is counted
@@ -92,7 +92,7 @@ class GnssDecoder:
         self._framer = GnssFramer(self.counters)
         #: latest known UTC Unix ns (a solution's epoch, a ZDA/RMC instant, or the caller's reference)
         self.reference_ns = reference_ns
-        #: GPS - UTC [s] in use, and where it came from ('parameter', 'NAV-TIMELS', 'NAV-TIMEGPS')
+        #: GPS - UTC [s] in use, and where it came from ('parameter', 'NAV-TIMELS', 'NAV-TIMEGPS', 'NovAtel TIME')
         self.leap_seconds = int(self.config.leap_seconds)
         self.leap_source = "parameter"
         self.last_solution_type: dict[str, SolutionType] = {}
@@ -312,6 +312,10 @@ class GnssDecoder:
         hdr, rec = parsed
         if rec is None:
             self.counters.unknown += 1
+            return
+        if isinstance(rec, novatel.Time):
+            if rec.utc_status == "VALID":
+                self._set_leap(-round(rec.utc_offset_s), "NovAtel TIME")
             return
         t = self._gps_to_unix_ns(hdr.week * WEEK_NS + hdr.tow_ms * 1_000_000)
         if isinstance(rec, novatel.BestPos):

@@ -1,4 +1,4 @@
-"""NovAtel OEM6/OEM7 log decoders: BESTPOS and HEADING2, ASCII (``#...A``) and binary (``AA 44 12``).
+"""NovAtel OEM6/OEM7 log decoders: BESTPOS, HEADING2 and TIME, ASCII (``#...A``) and binary (``AA 44 12``).
 
 Input: one CRC-verified frame (see :mod:`.framer`). Output: a :class:`Header` (GPS week and
 time of week as integer milliseconds, exact) and a :class:`BestPos` or :class:`Heading2` record:
@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 from mls.errors import MlsError
 
-ID_BESTPOS, ID_HEADING2 = 42, 1335
+ID_BESTPOS, ID_HEADING2, ID_TIME = 42, 1335, 101
 
 
 class NovatelFieldError(MlsError, ValueError):
@@ -87,11 +87,26 @@ class Heading2(NamedTuple):
     soln_source: int
 
 
+class Time(NamedTuple):
+    """TIME log: receiver clock model and GPS -> UTC (UTC = GPS + offset + utc_offset)."""
+
+    clock_status: str        # VALID, CONVERGING, ITERATING, INVALID, ERROR
+    offset_s: float          # receiver clock offset from GPS time [s]
+    offset_std_s: float
+    utc_offset_s: float      # UTC - GPS [s], e.g. -18.0 (= -leap seconds)
+    utc: tuple[int, int, int, int, int, int]  # year, month, day, hour, minute, ms of minute
+    utc_status: str          # INVALID, VALID, WARNING
+
+
+CLOCK_STATUS = {0: "VALID", 1: "CONVERGING", 2: "ITERATING", 3: "INVALID", 4: "ERROR"}
+UTC_STATUS = {0: "INVALID", 1: "VALID", 2: "WARNING"}
+
 _BIN_HDR = struct.Struct("<3sBHbBHHBBHIIHH")
 _BESTPOS = struct.Struct("<IIdddfIfff4sffBBBBBBBB")
 _HEADING2 = struct.Struct("<IIffffff4s4sBBBBBBBB")
-assert _BIN_HDR.size == 28 and _BESTPOS.size == 72 and _HEADING2.size == 48
-_NAMES_BY_ID = {ID_BESTPOS: "BESTPOS", ID_HEADING2: "HEADING2"}
+_TIME = struct.Struct("<IdddIBBBBII")
+assert _BIN_HDR.size == 28 and _BESTPOS.size == 72 and _HEADING2.size == 48 and _TIME.size == 44
+_NAMES_BY_ID = {ID_BESTPOS: "BESTPOS", ID_HEADING2: "HEADING2", ID_TIME: "TIME"}
 _IDS_BY_NAME = {v: k for k, v in _NAMES_BY_ID.items()}
 
 
@@ -147,6 +162,12 @@ def parse_binary(frame: bytes):
         v = _HEADING2.unpack_from(p)
         return hdr, Heading2(_enum(SOL_STATUS, v[0]), _enum(POS_TYPE, v[1]), v[2], v[3], v[4], v[6], v[7],
                              _str(v[8]), _str(v[9]), v[10], v[11], v[14])
+    if mid == ID_TIME:
+        if len(p) < 44:
+            raise NovatelFieldError(f"TIMEB: payload {len(p)} B, 44 expected")
+        v = _TIME.unpack_from(p)
+        return hdr, Time(_enum(CLOCK_STATUS, v[0]), v[1], v[2], v[3], (v[4], v[5], v[6], v[7], v[8], v[9]),
+                         _enum(UTC_STATUS, v[10]))
     return hdr, None
 
 
@@ -176,4 +197,8 @@ def parse_ascii(frame: bytes):
             raise NovatelFieldError(f"HEADING2A: {len(f)} fields, 18 expected")
         return hdr, Heading2(f[0], f[1], _flt(f[2]), _flt(f[3]), _flt(f[4]), _flt(f[6]), _flt(f[7]),
                              f[8].strip('"'), f[9].strip('"'), _int(f[10]), _int(f[11]), _int(f[14], 16))
+    if name == "TIME":
+        if len(f) < 11:
+            raise NovatelFieldError(f"TIMEA: {len(f)} fields, 11 expected")
+        return hdr, Time(f[0], _flt(f[1]), _flt(f[2]), _flt(f[3]), tuple(_int(x) for x in f[4:10]), f[10])
     return hdr, None

@@ -10,7 +10,7 @@ import pytest
 
 from mls.messages import COV_APPROXIMATED, COV_DIAGONAL_KNOWN
 from mls.timebase import gps_week_tow_to_unix_ns
-from mls_driver.gnss import GnssDecoder, GnssFramer, PositionSolution, BaselineSolution, SolutionType
+from mls_driver.gnss import BaselineSolution, GnssDecoder, GnssDecoderConfig, GnssFramer, PositionSolution, SolutionType
 from mls_driver.gnss import nmea, novatel, ubx
 from mls_driver.gnss.framer import NMEA, NOVATEL_ASCII, NOVATEL_BINARY, UBX
 
@@ -225,3 +225,34 @@ def test_novatel_heading2_baseline_vector():
                                     abs=1e-9)
     assert b.solution_type is SolutionType.FIXED and not b.normalized
     assert b.t_ns == gps_week_tow_to_unix_ns(1622, 422_892_200_000_000, 18)
+
+
+# Real TIME logs (CRC-valid) quoted in public test code: an OEM7 TIMEA (novmsg ascii header test) and a
+# Unicore UM980's NovAtel-compatible TIMEA / TIMEB pair (novmsg timeTestCases).
+TIME_OEM7 = (b"#TIMEA,COM1,0,52.5,FINESTEERING,2209,507000.000,02000020,ec21,16809;VALID,1.0e-08,0.0,"
+             b"-18.00000000000,2022,5,13,20,49,42000,VALID*ab9d81e7\r\n")
+TIME_UM980_A = (b"#TIMEA,COM1,13504,97.0,FINE,2380,442654.000,562843644,14,18;VALID,-6.244420740e-05,"
+                b"9.075413271e-09,-18.00000000000,2025,8,22,2,57,16000,VALID*70144497\r\n")
+TIME_UM980_B = bytes.fromhex("aa44121c650000012c00c03461a04c09305d621afc4f8c212499120000000000a84d81508f5e10bf9ac2"
+                             "98de427d433e00000000000032c0e907000008160239803e000001000000b3265817")
+
+
+@pytest.mark.parametrize("raw", [TIME_OEM7, TIME_UM980_A, TIME_UM980_B])
+def test_novatel_time_gives_the_leap_seconds(raw):
+    import calendar
+    parsed = (novatel.parse_ascii if raw[:1] == b"#" else novatel.parse_binary)(raw)
+    hdr, t = parsed
+    y, mo, d, h, mi, ms = t.utc
+    utc_ns = (calendar.timegm((y, mo, d, h, mi, 0)) * 1000 + ms) * 1_000_000
+    # the receiver's UTC fields are its GPS time tag + utc_offset (-18 s)
+    assert utc_ns == gps_week_tow_to_unix_ns(hdr.week, hdr.tow_ms * 1_000_000, 18)
+    assert t.utc_offset_s == -18.0 and t.utc_status == "VALID"
+    dec = GnssDecoder(GnssDecoderConfig(leap_seconds=17))
+    assert dec.feed(raw) == [] and dec.counters.decoded == 1
+    assert (dec.leap_seconds, dec.leap_source, dec.leap_seconds_disagree) == (18, "NovAtel TIME", True)
+
+
+def test_um980_time_ascii_and_binary_agree():
+    a, b = novatel.parse_ascii(TIME_UM980_A)[1], novatel.parse_binary(TIME_UM980_B)[1]
+    assert (a.clock_status, a.utc_offset_s, a.utc, a.utc_status) == (b.clock_status, b.utc_offset_s, b.utc, b.utc_status)
+    assert a.offset_s == pytest.approx(b.offset_s, rel=1e-9) and a.offset_std_s == pytest.approx(b.offset_std_s, rel=1e-9)
