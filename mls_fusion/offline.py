@@ -144,38 +144,47 @@ def _cov3(c) -> np.ndarray | None:
     return None if np.all(a == 0) else a
 
 
+def event_from_cdr(topic: str, raw: bytes, counts_bad: dict) -> tuple | None:
+    """One raw (CDR) message of a fusion input topic -> an event (kind, t_ns, *values), or None when
+    it is counted and dropped (undecodable, or a fix without a solution). The live node and the
+    offline runs share it, so they see the same numbers."""
+    try:
+        if topic == contract.IMU_RAW.name:
+            try:
+                t, g, a = imu_from_cdr(raw)
+            except (ValueError, struct.error):
+                m = deserialize(raw, contract.IMU_RAW.msgtype)
+                t = stamp_ns(m)
+                g = np.array([m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z])
+                a = np.array([m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z])
+            return (IMU, t, g, a)
+        if topic == contract.IMU_MAG.name:
+            m = deserialize(raw, contract.IMU_MAG.msgtype)
+            f = m.magnetic_field
+            return (MAG, stamp_ns(m), np.array([f.x, f.y, f.z]))
+        if topic == contract.GNSS_FIX.name:
+            m = deserialize(raw, contract.GNSS_FIX.msgtype)
+            if m.status.status < 0:
+                counts_bad["gnss_no_fix"] = counts_bad.get("gnss_no_fix", 0) + 1
+                return None
+            cov = None if m.position_covariance_type == 0 else _cov3(m.position_covariance)
+            return (FIX, stamp_ns(m), m.latitude, m.longitude, m.altitude, cov)
+        if topic == contract.GNSS_BASELINE.name:
+            m = deserialize(raw, contract.GNSS_BASELINE.msgtype)
+            p = m.pose.pose.position
+            c = np.asarray(m.pose.covariance, float).reshape(6, 6)[:3, :3]
+            return (BASELINE, stamp_ns(m), np.array([p.x, p.y, p.z]), None if np.all(c == 0) else c)
+    except Exception:  # noqa: BLE001 - an undecodable message is counted and dropped
+        counts_bad[f"{topic}_undecodable"] = counts_bad.get(f"{topic}_undecodable", 0) + 1
+    return None
+
+
 def bag_events(bag: Bag, counts_bad: dict) -> Iterator[tuple]:
     topics = [contract.IMU_RAW.name, contract.IMU_MAG.name, contract.GNSS_FIX.name, contract.GNSS_BASELINE.name]
-    imu_type = contract.IMU_RAW.msgtype
     for topic, _recv, msg in bag.messages(topics=topics, raw=True):
-        try:
-            if topic == contract.IMU_RAW.name:
-                try:
-                    t, g, a = imu_from_cdr(msg)
-                except (ValueError, struct.error):
-                    m = deserialize(msg, imu_type)
-                    t = stamp_ns(m)
-                    g = np.array([m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z])
-                    a = np.array([m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z])
-                yield (IMU, t, g, a)
-            elif topic == contract.IMU_MAG.name:
-                m = deserialize(msg, contract.IMU_MAG.msgtype)
-                f = m.magnetic_field
-                yield (MAG, stamp_ns(m), np.array([f.x, f.y, f.z]))
-            elif topic == contract.GNSS_FIX.name:
-                m = deserialize(msg, contract.GNSS_FIX.msgtype)
-                if m.status.status < 0:
-                    counts_bad["gnss_no_fix"] = counts_bad.get("gnss_no_fix", 0) + 1
-                    continue
-                cov = None if m.position_covariance_type == 0 else _cov3(m.position_covariance)
-                yield (FIX, stamp_ns(m), m.latitude, m.longitude, m.altitude, cov)
-            else:
-                m = deserialize(msg, contract.GNSS_BASELINE.msgtype)
-                p = m.pose.pose.position
-                c = np.asarray(m.pose.covariance, float).reshape(6, 6)[:3, :3]
-                yield (BASELINE, stamp_ns(m), np.array([p.x, p.y, p.z]), None if np.all(c == 0) else c)
-        except Exception:  # noqa: BLE001 - an undecodable message is counted and dropped
-            counts_bad[f"{topic}_undecodable"] = counts_bad.get(f"{topic}_undecodable", 0) + 1
+        ev = event_from_cdr(topic, msg, counts_bad)
+        if ev is not None:
+            yield ev
 
 
 def _origin(system: SystemConfig, bag: Bag) -> tuple[MapOrigin, str]:
