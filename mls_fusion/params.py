@@ -74,7 +74,7 @@ FUSION_SCHEMA: dict = {
         "window_s": Field("float", default=0.4, min=0.02),
         "gyro_max_deg_s": Field("float", default=1.5, min=0.0),
         "accel_std_max_m_s2": Field("float", default=0.08, min=0.0),
-        "sigma_m_s": Field("float", default=0.01, min=1e-5),
+        "sigma_m_s": Field("float", default=0.01, min=1e-5, doc="standing still: the residual sway"),
         "max_speed_m_s": Field("float", default=0.3, min=0.0, doc="no ZUPT while the estimate moves faster"),
         "zero_rate": Field("bool", default=True, doc="also a zero angular rate update per still window"),
         "zero_rate_sigma_deg_s": Field("float", default=0.01, min=0.0, doc="residual body motion (sway) allowed"),

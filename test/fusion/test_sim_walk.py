@@ -61,7 +61,7 @@ def test_monte_carlo_consistency():
     N = 10
     pos, att = [], []
     for seed in range(1, N + 1):
-        res, truth = walk(seed=seed, duration_s=45.0, forward_only=True, rate_hz=10.0)
+        res, truth = walk(seed=seed, duration_s=70.0, forward_only=True, rate_hz=10.0)
         s = error_series(res.forward, truth)
         pos.append(s["nees_pos"])
         att.append(s["nees_att"])
