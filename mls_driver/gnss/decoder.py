@@ -97,7 +97,8 @@ class GnssDecoder:
         self.leap_source = "parameter"
         self.last_solution_type: dict[str, SolutionType] = {}
         self._epoch: _Epoch | None = None
-        self._recent_types: list[set] = []
+        self._recent_types: list[set] = []            # sentence types of the last epochs with a fix
+        self._last_tod: int | None = None              # time of day of the last emitted epoch
         self._pvt_stamps: dict[int, int] = {}          # iTOW ms -> t_ns of recent NAV-PVTs
 
     # -- public ----------------------------------------------------------------------------
@@ -198,6 +199,8 @@ class GnssDecoder:
         if kind in ("RMC", "ZDA") and rec.date is not None:
             self.reference_ns = utc_date_to_unix_ns(*rec.date) + tod  # the receiver's own date wins
         ep = self._epoch
+        if tod == self._last_tod and (ep is None or ep.tod_ns is None):
+            return  # a straggler of the epoch already emitted (e.g. a 1 Hz ZDA after a 10 Hz set)
         if ep is not None and ep.tod_ns is not None and ep.tod_ns != tod:
             self._finish_epoch(out)
             ep = None
@@ -224,7 +227,10 @@ class GnssDecoder:
         ep, self._epoch = self._epoch, None
         if ep is None:
             return
-        self._recent_types = (self._recent_types + [ep.types])[-3:]
+        if ep.fix is not None:
+            self._recent_types = (self._recent_types + [ep.types])[-3:]
+        if ep.tod_ns is not None:
+            self._last_tod = ep.tod_ns
         if ep.tod_ns is None:
             if ep.hdt is not None:
                 self.counters.untimed += 1

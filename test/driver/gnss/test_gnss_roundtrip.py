@@ -159,3 +159,23 @@ def test_relposned_v0_decodes_like_v1():
     assert ba.enu_m == bb.enu_m and ba.cov_enu == bb.cov_enu and ba.t_ns == bb.t_ns
     assert bb.solution_type.value == "fixed" and bb.heading_deg is None
     np.testing.assert_allclose(bb.enu_m, s.baseline_enu_m, atol=5e-5)
+
+
+def test_nmea_1hz_zda_in_a_10hz_stream_does_not_delay_epochs():
+    """ZDA (and RMC) only once per second: every GGA+GST epoch still comes out with its own last
+    sentence, and the straggling ZDA neither delays nor duplicates an epoch."""
+    t0 = 1_750_000_000 * NS
+    dec = GnssDecoder(reference_ns=t0)
+    n_out = 0
+    for k in range(40):
+        s = SimSolution(t0 + k * 100_000_000, 48.0, 9.0, 400.0, baseline_enu_m=(0.0, 1.0, 0.0))
+        whole = k % 10 == 0
+        frames = encode_nmea(s, rmc=whole, zda=whole)
+        frames = [f for f in frames if b"ZDA" not in f] + [f for f in frames if b"ZDA" in f]  # ZDA last
+        out = dec.feed(b"".join(frames))
+        n_out += len(out)
+        if k >= 4:
+            assert [o.t_ns for o in out] == [s.t_ns, s.t_ns], k
+            assert all(o.cov_type == COV_DIAGONAL_KNOWN for o in out if isinstance(o, PositionSolution))
+    n_out += len(dec.flush())
+    assert n_out == 80 and dec.counters.positions == 40 and dec.counters.untimed == 0
