@@ -8,7 +8,7 @@
 
 ``/gnss/heading`` carries the attitude R_b^n = Rz(yaw) Ry(pitch) Rx(roll) that turns the body
 baseline ``gnss.baseline_body_m`` into the measured ENU vector, with the angle the baseline cannot
-observe set to 0: a fore-aft baseline (|b_x| >= |b_y|) observes yaw and pitch (roll unobserved), a
+observe set to 0: a fore-aft baseline (|b_x| > |b_y|) observes yaw and pitch (roll unobserved), a
 lateral one yaw and roll (pitch unobserved). orientation_covariance is given in (roll, pitch, yaw)
 order [rad²] (the covariance about the x, y, z axes when near level): the observed angles
 propagated from the baseline covariance, the unobserved one ``unobserved_variance_rad2``.
@@ -32,7 +32,7 @@ class GnssMessageConfig:
 
     baseline_body_m: tuple[float, float, float] = (0.0, 1.0, 0.0)
     accept_float_baseline: bool = False
-    unobserved_variance_rad2: float = 1.0e3
+    unobserved_variance_rad2: float = math.pi ** 2   # sigma 180 deg, the simulator's default
     hdt_sigma_deg: float = 0.5
     fix_frame: str = contract.Frame.GNSS
     baseline_frame: str = contract.Frame.GNSS_ENU
@@ -54,8 +54,8 @@ def _wrap(a: float) -> float:
 def attitude_from_baseline(v_enu, b_body) -> tuple[float, float, float, int]:
     """(roll, pitch, yaw, unobserved index) [rad] such that R_b^n · b̂ ∥ v̂ with the unobserved angle 0.
 
-    Index 0 (roll) is unobserved for a fore-aft baseline, 1 (pitch) for a lateral one.
-    Closed form (pure math: this runs for every compass epoch).
+    Index 0 (roll) is unobserved for a fore-aft baseline (|b_x| > |b_y|), 1 (pitch) for a lateral
+    one (|b_y| >= |b_x|, as the simulator's mls_sim.sensors.heading_angles decides). Closed form (pure math: this runs for every compass epoch).
     """
     ve, vn, vu = (float(x) for x in v_enu)
     bx, by, bz = (float(x) for x in b_body)
@@ -64,7 +64,7 @@ def attitude_from_baseline(v_enu, b_body) -> tuple[float, float, float, int]:
     if not (nv > 0.0 and nb > 0.0) or not math.isfinite(nv):
         raise ValueError("zero or non-finite baseline")
     u = vu / nv * nb  # the body vector's Up component after rotation
-    if abs(bx) >= abs(by):       # fore-aft: pitch observed, roll = 0
+    if abs(bx) > abs(by):        # fore-aft: pitch observed, roll = 0
         r = math.hypot(bx, bz)
         alpha = math.atan2(bx, bz)
         c = math.acos(max(-1.0, min(1.0, u / r)))

@@ -65,7 +65,7 @@ tilt = st.floats(-0.5, 0.5)
                                       (0.3, 1.0, -0.2)]))
 def test_attitude_recovers_the_observed_angles(yaw, t, b):
     """v = R_b^n(roll, pitch, yaw) b with the unobserved angle 0 -> the same angles back."""
-    fore_aft = abs(b[0]) >= abs(b[1])
+    fore_aft = abs(b[0]) > abs(b[1])
     roll, pitch = (0.0, t) if fore_aft else (t, 0.0)
     r = Rotation.from_euler("xyz", [roll, pitch, yaw])   # Rz(yaw) Ry(pitch) Rx(roll)
     v = r.apply(b) * 1.7                                   # the length does not matter
@@ -79,6 +79,26 @@ def test_attitude_recovers_the_observed_angles(yaw, t, b):
     assert imu.header.frame_id == contract.Frame.BASE_LINK and stamp_ns(imu) == T
     assert imu.angular_velocity_covariance[0] == -1 and imu.linear_acceleration_covariance[0] == -1
     assert imu.orientation_covariance.reshape(3, 3)[unobs, unobs] == GnssMessageConfig().unobserved_variance_rad2
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-0.5, 0.5)).filter(lambda v: math.hypot(v[0], v[1]) > 0.3),
+       st.sampled_from([(0.0, 1.3, 0.0), (1.1, 0.0, 0.05), (0.7, 0.7, 0.0), (-0.3, -1.0, 0.2)]))
+def test_attitude_agrees_with_the_simulators_heading_angles(v, b):
+    """The driver's /gnss/heading angles == the simulator's own (mls_sim.sensors.heading_angles),
+    two independent implementations of the contract's rule; isotropic sigma gives the same variances."""
+    from mls_sim.sensors import heading_angles
+    rpy_sim, var_sim = heading_angles(np.array([v]), b, 0.004, math.pi)
+    r, p, y, unobs = attitude_from_baseline(v, b)
+    d = np.array([r, p, y]) - rpy_sim[0]
+    assert np.allclose((d + np.pi) % (2 * np.pi) - np.pi, 0.0, atol=1e-9)
+    L = math.sqrt(sum(x * x for x in b))
+    vv = np.array(v) / np.linalg.norm(v) * L            # the simulator's sigma is for a vector of length L
+    cov = attitude_covariance(vv, diag3(0.004 ** 2, 0.004 ** 2, 0.004 ** 2), b, math.pi ** 2)
+    assert var_sim[0][unobs] == pytest.approx(cov[unobs, unobs])
+    if min(abs(b[0]), abs(b[1])) == 0.0:   # axis-aligned: the simulator's sigma/L is then exact
+        for i in (i for i in range(3) if i != unobs):
+            assert cov[i, i] == pytest.approx(var_sim[0][i], rel=1e-6)
 
 
 def test_heading_variance_from_the_baseline_covariance():
