@@ -213,8 +213,9 @@ class PoseTable:
         self.cov_att = None if cov_att is None else np.asarray(cov_att, float)
         self.label = label
         if m > 1:
-            dot = np.clip(np.einsum("ij,ij->i", q[1:], q[:-1]), -1.0, 1.0)
-            self._omega = np.arccos(dot)
+            # Ω = angle between consecutive unit quaternions, precise also for tiny rotations
+            self._omega = 2.0 * np.arctan2(np.linalg.norm(q[1:] - q[:-1], axis=1),
+                                           np.linalg.norm(q[1:] + q[:-1], axis=1))
             small = self._omega < 1e-9
             self._inv_sin = np.where(small, 0.0, 1.0 / np.where(small, 1.0, np.sin(self._omega)))
             self._small = small
