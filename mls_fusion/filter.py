@@ -827,7 +827,6 @@ class FusionFilter:
         a = self._nodes.arr
         n = self._nodes.n
         r = np.flatnonzero(a["rts"][:n])
-        r = r[r >= 0]
         xs, Ps = rts_over(a["t"][r], a["x"][r], a["P"][r], a["Pp"][r], a["phi"][r], a["dxu"][r],
                           a["t"][idx], a["x"][idx])
         return xs, Ps[:, :9, :9]

@@ -34,6 +34,9 @@ from mls_fusion.filter import FusionFilter, FusionOutput
 from mls_fusion.offline import BASELINE, FIX, IMU, MAG, event_from_cdr
 from mls_fusion.params import params_from_system
 
+import os
+
+_TRACE = open(os.environ["MLS_FUSION_TRACE"], "w") if os.environ.get("MLS_FUSION_TRACE") else None
 NAME = "fusion"
 PARAMS = [
     Param("reliable", False, "subscribe reliable (replay tests) instead of best-effort"),
@@ -73,7 +76,9 @@ class FusionNode(MlsNode):
         self.last_out: FusionOutput | None = None
         self.last_fix_status = M.NAVSAT_STATUS_FIX
         self.published = 0
-        qos_in = contract.QOS_SENSOR if self.p["reliable"] else contract.QOS_SENSOR_SUB
+        warm_up(self.params)
+        # reliable (replay) subscriptions get a deep history so a stall of the executor loses nothing
+        qos_in = contract.Qos(2000) if self.p["reliable"] else contract.QOS_SENSOR_SUB
         for topic in _TOPICS:
             self.create_subscription(msg_class(contract.BY_NAME[topic].msgtype), topic,
                                      lambda raw, info, t=topic: self._on_raw(t, raw, info), qos_profile(qos_in),
@@ -104,6 +109,8 @@ class FusionNode(MlsNode):
         if ev is None:
             return
         kind, t_ns = ev[0], ev[1]
+        if _TRACE is not None:
+            _TRACE.write(f"{kind} {t_ns}\n")
         self.rates[kind].tick(t_ns)
         if kind == IMU:
             self.last_gyro = ev[2]
@@ -186,6 +193,26 @@ class FusionNode(MlsNode):
         level = M.DIAG_OK if self.filter.initialized else M.DIAG_WARN
         msg = "running" if self.filter.initialized else "waiting for alignment (IMU, RTK fix, baseline)"
         return [("ekf", level, msg, "", vals)]
+
+
+def warm_up(params) -> None:
+    """Run the filter's compiled kernels once on synthetic data (2 s static, level, with RTK fixes
+    and baselines), so loading them does not stall the first real messages."""
+    origin = MapOrigin(45.0, 7.0, 100.0)
+    f = FusionFilter(params, origin, keep_history=False)
+    t0 = 1_000_000_000_000_000_000
+    g = np.array([0.0, 7.292115e-5 * math.cos(math.radians(45.0)), 7.292115e-5 * math.sin(math.radians(45.0))])
+    a = np.array([0.0, 0.0, 9.806])
+    base = np.asarray(params.baseline_body, float)
+    for k in range(1, 601):
+        t = t0 + k * 5_000_000
+        f.add_imu(t, g, a)
+        if k % 20 == 0:
+            f.add_gnss(t, 45.0, 7.0, 100.0, np.diag([1e-4, 1e-4, 4e-4]))
+            f.add_baseline(t, base, np.eye(3) * 1e-5)
+        if k % 4 == 0:
+            f.add_mag(t, np.array([0.0, 2e-5, -4e-5]))
+        f.poll_outputs()
 
 
 def main(argv: list[str] | None = None) -> int:

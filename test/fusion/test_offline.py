@@ -23,3 +23,25 @@ def test_run_bag_without_system_names_what_is_missing(tmp_path):
         w.write(contract.IMU_RAW.name, 1, msgs.imu(1, (0, 0, 0), (0, 0, 9.8)))
     with pytest.raises(FusionRunError, match="no system configuration"):
         run_bag(bag, progress=False)
+
+
+def test_diagnostics_report_state_ages_and_counters():
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from mls_fusion.diagnostics import LEVEL_ERROR, LEVEL_OK, LEVEL_WARN, diagnostic_status
+    from mls_fusion.filter import FusionFilter
+    from synth import H_M, LAT_DEG, LON_DEG, T0_NS, static_imu
+
+    f = FusionFilter()
+    assert diagnostic_status(f, T0_NS)[0] == LEVEL_ERROR
+    t, g, a = static_imu(Rotation.identity(), 1.0, 200.0)
+    f.add_imu(T0_NS, g[0], a[0])
+    f.initialize(T0_NS, LAT_DEG, LON_DEG, H_M, np.zeros(3), Rotation.identity())
+    f.add_imu_batch(t, g, a)
+    f.add_gnss(t[-1] - 20_000_000, LAT_DEG, LON_DEG, H_M, np.eye(3) * 1e-4)
+    level, msg, vals = diagnostic_status(f, int(t[-1]))
+    assert level == LEVEL_OK and vals["imu_age_s"] == "0.000" and vals["gnss_age_s"] == "0.020"
+    assert vals["baseline_age_s"] == "never" and int(vals["imu_used"]) == len(t)
+    level, msg, _ = diagnostic_status(f, int(t[-1]) + 3_000_000_000)
+    assert level == LEVEL_WARN and msg.startswith("no ")
