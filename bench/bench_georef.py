@@ -55,23 +55,28 @@ def synthetic(seconds: float, seed: int = 1):
     return traj, stamps, ranges, inten
 
 
-def run(stage: str, pt, cal, params, stamps, ranges, inten, block: int) -> tuple[int, float]:
+def run(stage: str, pt, cal, params, stamps, ranges, inten, block: int) -> tuple[int, float, float]:
+    """(points, wall seconds, CPU seconds of this process) of one pass over the data."""
     n_tot = 0
-    t_eq = 0.0
+    t_eq = c_eq = 0.0
     t0 = time.perf_counter()
+    c0 = time.process_time()
     for a in range(0, len(stamps), block):
         b = ScanBatch(stamps[a:a + block], ranges[a:a + block], inten[a:a + block])
         keep = None
         if stage in ("filters", "sigma"):
             keep, _ = batch_keep_mask(b, params, cal)
         ret = returns_from_batch(b, keep)
-        te = time.perf_counter()
+        te, ce = time.perf_counter(), time.process_time()
         xyz, lev = georeference_returns(ret, pt, cal, return_lever=True)
         t_eq += time.perf_counter() - te
+        c_eq += time.process_time() - ce
         if stage == "sigma":
             point_sigma(ret, pt, cal, params.noise, lever_map=lev)
         n_tot += len(ret)
-    return n_tot, (t_eq if stage == "equation" else time.perf_counter() - t0)
+    if stage == "equation":
+        return n_tot, t_eq, c_eq
+    return n_tot, time.perf_counter() - t0, time.process_time() - c0
 
 
 def main() -> int:
@@ -100,13 +105,15 @@ def main() -> int:
                          ("points", "scan -> points (flatten + equation)"),
                          ("filters", "scan -> filtered points"),
                          ("sigma", "scan -> filtered points + sigma")):
-        best = None
+        best = best_cpu = None
         for _ in range(args.repeat):
-            n, dt = run(stage, pt, cal, params, stamps, ranges, inten, args.block_scans)
+            n, dt, dc = run(stage, pt, cal, params, stamps, ranges, inten, args.block_scans)
             best = dt if best is None else min(best, dt)
+            best_cpu = dc if best_cpu is None else min(best_cpu, dc)
         pps = n / best
         print(f"{label:52s} {pps / 1e6:6.2f} M points/s  = {pps / SCANNER_PPS:7.1f} x the scanner's "
-              f"{SCANNER_PPS:,} points/s  ({n:,} points in {best:.3f} s)")
+              f"{SCANNER_PPS:,} points/s  ({n:,} points in {best:.3f} s wall, "
+              f"{n / max(best_cpu, 1e-9) / 1e6:.2f} M points per CPU second)")
     bench_per_scan(traj, stamps, ranges, inten, cal, params)
     if args.bag:
         bench_bag(args.bag)
