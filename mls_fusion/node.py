@@ -34,9 +34,6 @@ from mls_fusion.filter import FusionFilter, FusionOutput
 from mls_fusion.offline import BASELINE, FIX, IMU, MAG, event_from_cdr
 from mls_fusion.params import params_from_system
 
-import os
-
-_TRACE = open(os.environ["MLS_FUSION_TRACE"], "w") if os.environ.get("MLS_FUSION_TRACE") else None
 NAME = "fusion"
 PARAMS = [
     Param("reliable", False, "subscribe reliable (replay tests) instead of best-effort"),
@@ -109,8 +106,6 @@ class FusionNode(MlsNode):
         if ev is None:
             return
         kind, t_ns = ev[0], ev[1]
-        if _TRACE is not None:
-            _TRACE.write(f"{kind} {t_ns}\n")
         self.rates[kind].tick(t_ns)
         if kind == IMU:
             self.last_gyro = ev[2]
