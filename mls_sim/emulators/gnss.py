@@ -371,6 +371,12 @@ def solutions_from_bag(path: str | Path) -> list[SimSolution]:
             (fixes if topic == "/gnss/fix" else bases)[stamp_ns(msg)] = msg
     if not fixes:
         raise GnssEmulatorError(f"{path}: no /gnss/fix messages to emulate")
+    return solutions_from_messages(fixes, bases)
+
+
+def solutions_from_messages(fixes: dict, bases: dict, leap_seconds: int = 18) -> list[SimSolution]:
+    """NavSatFix and baseline messages keyed by header stamp (ns) -> SimSolutions by epoch; a
+    baseline joins the fix with the same stamp. ``leap_seconds``: GPS - UTC of the epochs [s]."""
     out = []
     for t in sorted(fixes):
         f = fixes[t]
@@ -384,7 +390,7 @@ def solutions_from_bag(path: str | Path) -> list[SimSolution]:
             bc = list(b.pose.covariance)
             bsig = tuple(math.sqrt(max(bc[i], 0.0)) for i in (0, 7, 14))
         out.append(SimSolution(t, f.latitude, f.longitude, f.altitude, sig, _STATUS_FIX.get(f.status.status, "none"),
-                               base, bsig or (0.003, 0.003, 0.006)))
+                               base, bsig or (0.003, 0.003, 0.006), leap_seconds=leap_seconds))
     return out
 
 

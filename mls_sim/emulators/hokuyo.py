@@ -134,6 +134,26 @@ def iterator_source(it: Iterable[tuple[np.ndarray, np.ndarray]]) -> ScanSource:
     return src
 
 
+def scan_msg_to_steps(msg) -> tuple[np.ndarray, np.ndarray]:
+    """A LaserScan (metres, any angle_min) -> what the sensor sends for steps 0..1080: ranges in mm
+    (NaN/inf/below DMIN -> 0, the "no echo" code; clipped to DMAX) and raw intensities (int64);
+    steps the message does not cover are 0. Shared by :func:`bag_source` and the bag-driven rig."""
+    r = np.asarray(msg.ranges, dtype=np.float64)
+    bad = ~np.isfinite(r) | (r < DMIN_MM / 1000.0)
+    mm = np.where(bad, 0, np.clip(np.round(np.where(bad, 0.0, r) * 1000.0), 0, DMAX_MM)).astype(np.int64)
+    it = np.asarray(msg.intensities, dtype=np.float64)
+    inten = np.clip(np.nan_to_num(it), 0, (1 << 18) - 1).astype(np.int64) if it.size == r.size \
+        else np.zeros(r.size, np.int64)
+    full_r = np.zeros(STEPS, np.int64)
+    full_i = np.zeros(STEPS, np.int64)
+    a0 = int(round(float(msg.angle_min) / (2 * np.pi / ARES))) + AFRT
+    idx = a0 + np.arange(r.size)
+    ok = (idx >= 0) & (idx < STEPS)
+    full_r[idx[ok]] = mm[ok]
+    full_i[idx[ok]] = inten[ok]
+    return full_r, full_i
+
+
 def bag_source(path: str) -> ScanSource:
     """Serve /scan of a rosbag2 bag (looped): metres -> mm, NaN/inf/below range_min -> 0."""
     from mls.bags import open_bag  # local: the emulator runs without bags too
@@ -143,20 +163,7 @@ def bag_source(path: str) -> ScanSource:
         if contract.SCAN.name not in bag.topics:
             raise EmulatorError(f"{path}: bag has no {contract.SCAN.name} topic")
         for _, _, msg in bag.messages([contract.SCAN.name]):
-            r = np.asarray(msg.ranges, dtype=np.float64)
-            bad = ~np.isfinite(r) | (r < DMIN_MM / 1000.0)
-            mm = np.where(bad, 0, np.clip(np.round(r * 1000.0), 0, DMAX_MM)).astype(np.int64)
-            it = np.asarray(msg.intensities, dtype=np.float64)
-            inten = np.clip(np.nan_to_num(it), 0, (1 << 18) - 1).astype(np.int64) if it.size == r.size \
-                else np.zeros(r.size, np.int64)
-            full_r = np.zeros(STEPS, np.int64)
-            full_i = np.zeros(STEPS, np.int64)
-            a0 = int(round(float(msg.angle_min) / (2 * np.pi / ARES))) + AFRT
-            idx = a0 + np.arange(r.size)
-            ok = (idx >= 0) & (idx < STEPS)
-            full_r[idx[ok]] = mm[ok]
-            full_i[idx[ok]] = inten[ok]
-            scans.append((full_r, full_i))
+            scans.append(scan_msg_to_steps(msg))
     if not scans:
         raise EmulatorError(f"{path}: bag holds no {contract.SCAN.name} messages")
     return lambda k: scans[k % len(scans)]
