@@ -106,6 +106,8 @@ class FusionFilter:
         self.origin = origin
         self.keep_history = keep_history
         self.prm = self.p.prm_vector()
+        # the smoother transition (Phi between smoother nodes) is only kept for RTS or fixed lag
+        self.prm[K.P_NEEDPHI] = 1.0 if (keep_history or self.p.output_lag_ns > 0) else 0.0
         self.grid = int(self.p.output_period_ns)
         self.rts_ns = int(self.p.smoother_node_ns)
         self.counters: dict[str, int] = {}

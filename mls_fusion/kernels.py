@@ -29,8 +29,8 @@ from mls.earth import A as _A, B_AXIS as _B, E2 as _E2, F as _F, GM as _GM, OMEG
 NX, NE, NW = 22, 21, 38
 A_WGS, E2_WGS, F_WGS, GM_WGS, OM_WGS, B_WGS = _A, _E2, _F, _GM, _OM, _B
 #: parameter vector layout (prm)
-P_QG, P_QA, P_TAUG, P_TAUA, P_QBG, P_QBA, P_TAUSG, P_TAUSA, P_QSG, P_QSA, P_USESCALE = range(11)
-NPRM = 11
+P_QG, P_QA, P_TAUG, P_TAUA, P_QBG, P_QBA, P_TAUSG, P_TAUSA, P_QSG, P_QSA, P_USESCALE, P_NEEDPHI = range(12)
+NPRM = 12
 
 
 @njit(cache=True)
@@ -253,7 +253,8 @@ def cov_node(x, w, P, Phi_acc, prm):
             P[i, j] = v
             P[j, i] = v
         P[i, i] += 0.5 * Qd[i]
-    Phi_acc[:, :] = Phi @ Phi_acc
+    if prm[P_NEEDPHI] > 0.5:   # the smoother's transition between its nodes (not needed live)
+        Phi_acc[:, :] = Phi @ Phi_acc
     for i in range(6, 37):
         w[i] = 0.0
 

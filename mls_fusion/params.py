@@ -171,6 +171,7 @@ class FusionParams:
         p[K.P_QSG] = 2.0 * self.gyro_scale_sigma**2 / self.scale_tau
         p[K.P_QSA] = 2.0 * self.accel_scale_sigma**2 / self.scale_tau
         p[K.P_USESCALE] = 1.0 if self.scale_factors else 0.0
+        p[K.P_NEEDPHI] = 1.0
         return p
 
 
