@@ -215,6 +215,10 @@ def georeference_bag(bag: str | Path | Bag, trajectory: Trajectory | PoseTable, 
         if totals["scans"] == 0:
             raise OfflineError(f"{b.path}: no readable {contract.SCAN.name} message"
                                + (f" ({b.damage})" if b.damage else ""))
+        if totals.get("georeferenced", 0) == 0 and totals.get("no_pose", 0) > 0:
+            raise OfflineError(f"{b.path}: no scan lies within the trajectory ({pt.start_ns / 1e9:.3f}.."
+                               f"{pt.end_ns / 1e9:.3f} s); scans span {b.start_ns / 1e9:.3f}..{b.end_ns / 1e9:.3f} s "
+                               "(receive times)")
         if want_truth and truth_map:
             cloud.extra.update(_truth_match(cloud, truth_map))
             cloud.extra["calibration_is_truth"] = _calibration_is_truth(b, calibration)

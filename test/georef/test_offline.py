@@ -116,6 +116,10 @@ def test_scans_outside_the_trajectory_are_counted(tmp_path, motion, calibration)
     assert cloud.counts["no_pose"] > 0
     assert cloud.counts["georeferenced"] == len(cloud)
     assert cloud.t_ns.max() <= T0_NS + 500_000_000
+    # a trajectory that covers none of the scans is a named error, not an empty product
+    with pytest.raises(OfflineError, match="no scan lies within the trajectory"):
+        georeference_bag(tmp_path / "b", motion.trajectory(0.5).slice(end_ns=T0_NS + 2_000_000), calibration,
+                         progress=False)
 
 
 def test_per_scan_arrays_for_the_node(motion, calibration):
