@@ -106,9 +106,13 @@ def read_csv(path: Path, required: tuple[str, ...], optional: tuple[str, ...] = 
     if unknown:
         raise SurveyError(f"{path}: unknown column(s) {', '.join(unknown)}")
     try:
-        data = np.array([[float(v) if v.strip() else np.nan for v in r] for r in rows[1:] if r], float)
-    except ValueError as exc:
-        raise SurveyError(f"{path}: non-numeric value ({exc})") from None
+        body = [",".join(r) for r in rows[1:] if r]
+        data = np.loadtxt(body, delimiter=",", ndmin=2) if body else np.zeros((0, len(head)))
+    except ValueError:
+        try:   # empty cells (= NaN) or ragged rows: the slow, exact path
+            data = np.array([[float(v) if v.strip() else np.nan for v in r] for r in rows[1:] if r], float)
+        except ValueError as exc:
+            raise SurveyError(f"{path}: non-numeric value ({exc})") from None
     if data.size == 0:
         data = np.zeros((0, len(head)))
     if data.shape[1] != len(head):
@@ -120,10 +124,11 @@ def write_csv(path: Path, cols: dict[str, np.ndarray], fmt: str = "%.9g") -> Non
     path.parent.mkdir(parents=True, exist_ok=True)
     names = list(cols)
     arr = np.stack([np.asarray(cols[n], float) for n in names], 1)
-    with open(path, "w", encoding="utf-8") as fh:
-        fh.write(",".join(names) + "\n")
-        for row in arr:
-            fh.write(",".join("" if not np.isfinite(v) else (fmt % v) for v in row) + "\n")
+    import io
+    buf = io.StringIO()
+    np.savetxt(buf, arr, fmt=fmt, delimiter=",")
+    text = buf.getvalue().replace("nan", "").replace("inf", "")
+    path.write_text(",".join(names) + "\n" + text, encoding="utf-8")
 
 
 @dataclass

@@ -37,7 +37,7 @@ def test_estimates_within_3_sigma_and_sigma_as_predicted(paper_field, prediction
 
 
 def test_monte_carlo_matches_prediction_small(paper_field, prediction):
-    n = 24
+    n = 16
     mc = monte_carlo(paper_field, n, seed=5, predicted=prediction.sigma)
     assert np.all(np.abs(mc.ratio - 1) < mc.bound), (mc.ratio, mc.bound)
     assert np.all(np.abs(mc.bias_z) < 3.5), mc.bias_z

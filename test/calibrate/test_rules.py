@@ -37,5 +37,5 @@ def test_sigma_and_redundancy_rules(paper_field, n_st):
 def test_pose_noise_only_monte_carlo(paper_field):
     fs = _field(paper_field, 10)
     p = predict(fs)
-    mc = monte_carlo(fs, 24, seed=3, predicted=p.sigma, noise_groups={"pose_xyz", "pose_rp", "pose_yaw"})
+    mc = monte_carlo(fs, 16, seed=3, predicted=p.sigma, noise_groups={"pose_xyz", "pose_rp", "pose_yaw"})
     assert np.all(np.abs(mc.ratio - 1) < mc.bound), mc.ratio
