@@ -27,6 +27,7 @@ def test_help_teaches_inputs_outputs_and_an_example(capsys):
     assert command.__doc__.splitlines()[0]
 
 
+@pytest.mark.slow
 def test_simulate_compare_and_run_on_the_written_survey(tmp_path, paper_field, capsys):
     args = _parse(["simulate", str(FIELDS / "fig6_field1.yaml"), "--compare", str(FIELDS / "fig6_field2.yaml"),
                    "-o", str(tmp_path / "sim")])
