@@ -19,6 +19,7 @@ COMMANDS: list[tuple[str, str]] = [
     ("demo", "mls.demo"),
     ("simulate", "mls_sim.command"),
     ("process", "mls.process"),
+    ("georef", "mls_georef.command"),
     ("evaluate", "mls_georef.evaluate.command"),
     ("emulate", "mls.emulate"),
     ("record", "mls.record"),

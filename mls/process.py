@@ -120,7 +120,7 @@ def summary_lines(report: dict) -> list[str]:
     sc = report.get("cloud_vs_scene")
     if sc and "rms_m" in sc:
         lines.append(f"cloud vs true scene: RMS {sc['rms_m'] * 100:.2f} cm, mean {sc['mean_m'] * 100:.2f} cm, "
-                     f"median {sc['median_m'] * 100:.2f} cm over {sc.get('count', '?')} points")
+                     f"median {sc['median_m'] * 100:.2f} cm over {sc.get('points', '?')} points")
     lines.append(f"took {report['timing_s']['total']:.1f} s")
     return lines
 
