@@ -6,9 +6,16 @@ from setuptools import find_packages, setup
 
 PACKAGE = "mls"
 
-# Node executables (`ros2 run mls <name>`) and the `mls` command.
+# The `mls` command and every node executable (`ros2 run mls <name>_node`); mls/graph.py lists the
+# nodes, and test/test_graph.py checks that these entries match it.
 NODES = {
     "mls": "mls.cli:main",
+    "bridge_node": "mls_driver.bridge.node:main",
+    "hokuyo_node": "mls_driver.hokuyo.node:main",
+    "gnss_node": "mls_driver.gnss.node:main",
+    "fusion_node": "mls_fusion.node:main",
+    "georef_node": "mls_georef.node:main",
+    "recorder_node": "mls.record:main",
 }
 
 setup(

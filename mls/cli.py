@@ -22,6 +22,7 @@ COMMANDS: list[tuple[str, str]] = [
     ("georef", "mls_georef.command"),
     ("evaluate", "mls_georef.evaluate.command"),
     ("emulate", "mls.emulate"),
+    ("launch", "mls.launch"),
     ("record", "mls.record"),
     ("replay", "mls.replay"),
     ("bag", "mls.bag_command"),

@@ -83,3 +83,11 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {topic}: {n}")
         print(f"{total} messages" + (f"; stopped: {node.stopped_reason}" if node.stopped_reason else ""))
     return code
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``ros2 run mls recorder_node --ros-args -p output:=DIR ...`` (ROS parameters instead of flags)."""
+    from mls.ros.recorder_node import RecorderNode
+    from mls.ros.runtime import run_node
+
+    return run_node(lambda: RecorderNode(None), argv)

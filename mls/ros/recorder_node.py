@@ -45,9 +45,39 @@ def free_bytes(path: Path) -> int:
     return shutil.disk_usage(p).free
 
 
+#: ROS parameters of the recorder node (``ros2 run mls recorder_node``; `mls record` sets them itself).
+PARAMS = [
+    ("output", "", "bag directory to create (empty: runs/<UTC date-time>)"),
+    ("topics", [""], "topics to record (empty: every topic)"),
+    ("system_config", "", "system YAML stored in the bag (empty: config/system.yaml)"),
+    ("calibration_file", "", "calibration YAML stored in the bag (empty: the system YAML's)"),
+    ("max_duration_s", 0.0, "split into bags of at most this many seconds (0: no split)"),
+    ("min_free_mb", 512.0, "refuse to start below this much free disk [MiB]"),
+]
+
+
+def options_from_parameters(node: Node) -> RecorderOptions:
+    """RecorderOptions from the node's ROS parameters (declared here)."""
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    v = {}
+    for name, default, doc in PARAMS:
+        node.declare_parameter(name, default, ParameterDescriptor(description=doc))
+        v[name] = node.get_parameter(name).value
+    from mls.record import custom_data_for
+
+    out = v["output"] or time.strftime("runs/%Y%m%dT%H%M%SZ", time.gmtime())
+    return RecorderOptions(out=Path(out), topics=[t for t in v["topics"] if t],
+                           custom_data=custom_data_for(Path(v["system_config"]) if v["system_config"] else None,
+                                                       Path(v["calibration_file"]) if v["calibration_file"] else None),
+                           max_duration_s=v["max_duration_s"] or None, min_free_bytes=int(v["min_free_mb"] * 2**20))
+
+
 class RecorderNode(Node):
-    def __init__(self, opts: RecorderOptions) -> None:
-        super().__init__(opts.node_name)
+    def __init__(self, opts: RecorderOptions | None = None) -> None:
+        super().__init__(opts.node_name if opts is not None else "recorder")
+        if opts is None:
+            opts = options_from_parameters(self)
         self.opts = opts
         free = free_bytes(opts.out.parent if opts.out.parent != Path("") else Path("."))
         if free < opts.min_free_bytes:
