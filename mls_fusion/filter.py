@@ -98,13 +98,16 @@ class FusionFilter:
     """The error-state EKF with delayed-measurement re-processing and grid outputs.
 
     ``keep_history``: keep every smoother node and every final grid state for an RTS pass
-    (offline; see :func:`mls_fusion.smoother.smooth`)."""
+    (offline; see :func:`mls_fusion.smoother.smooth`); ``keep_outputs``: keep every published
+    output for :meth:`forward_records` (default: as keep_history)."""
 
     def __init__(self, params: FusionParams | None = None, origin: MapOrigin | None = None,
-                 keep_history: bool = False) -> None:
+                 keep_history: bool = False, keep_outputs: bool | None = None) -> None:
         self.p = params or FusionParams()
         self.origin = origin
         self.keep_history = keep_history
+        #: keep every published output (offline); live keeps the last ~100 s for output_at()
+        self.keep_outputs = keep_history if keep_outputs is None else keep_outputs
         self.prm = self.p.prm_vector()
         # the smoother transition (Phi between smoother nodes) is only kept for RTS or fixed lag
         self.prm[K.P_NEEDPHI] = 1.0 if (keep_history or self.p.output_lag_ns > 0) else 0.0
@@ -904,8 +907,8 @@ class FusionFilter:
             for e in self._meas[:m]:
                 self._seen.discard(e[2])
             del self._meas[:m]
-        if len(self._forward_t) > 200_000 and not self.keep_history:
-            del self._forward_t[:100_000], self._forward_x[:100_000], self._forward_P[:100_000]
+        if len(self._forward_t) > 20_000 and not self.keep_outputs:
+            del self._forward_t[:10_000], self._forward_x[:10_000], self._forward_P[:10_000]
 
     def _commit(self, i0: int, i1: int) -> None:
         if not self.keep_history:

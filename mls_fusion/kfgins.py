@@ -124,7 +124,7 @@ def run(data: KfginsData, params: FusionParams | None = None, start_sow: float =
     ini = dict(GINS_MEMS_INIT, **(init or {}))
     p = params or gins_mems_params()
     origin = MapOrigin(ini["lat_deg"], ini["lon_deg"], ini["h_m"])
-    f = FusionFilter(p, origin, keep_history=smooth)
+    f = FusionFilter(p, origin, keep_history=smooth, keep_outputs=True)
     t0 = int(sow_ns(start_sow))
     t1 = int(sow_ns(end_sow)) if end_sow is not None else int(data.imu_t_ns[-1])
     i0 = int(np.searchsorted(data.imu_t_ns, t0, side="left"))   # the sample ending at t0 starts time

@@ -68,7 +68,7 @@ def run_events(events: Iterable[tuple], params: FusionParams, origin: MapOrigin,
     """Events in arrival order: (kind, t_ns, *values) with kind imu (gyro, accel), mag (field),
     gnss (lat, lon, h, cov3x3 or None), baseline (vec, cov3x3 or None). Consecutive IMU events are
     handed over as one batch (equivalent to one by one)."""
-    f = FusionFilter(params, origin, keep_history=not forward_only)
+    f = FusionFilter(params, origin, keep_history=not forward_only, keep_outputs=True)
     bt: list = []
     bg: list = []
     ba: list = []
