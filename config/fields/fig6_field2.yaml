@@ -10,7 +10,7 @@ field:
     so they see pitch rotations too'
   planes:
   - name: P1
-    centre_m: [0, 3.0, 0.4]
+    centre_m: [0.1, 3.0, 0.4]
     normal: [0.55, -0.8, 0.2]
     width_m: 0.6
     height_m: 0.9
