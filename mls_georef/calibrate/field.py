@@ -23,7 +23,7 @@ import numpy as np
 
 from mls.errors import MlsError
 from mls.frames import boresight_matrix, rotation_from_rpy
-from mls.schema import Field, ListOf, SchemaError, load_yaml, validate
+from mls.schema import Field, ListOf, load_yaml, validate
 from mls_georef.calibrate.ghm import AdjustmentResult, adjust
 from mls_georef.calibrate.observations import (CalibrationProblem, LaserObs, StationPoses,
                                                TlsPolarObs, cart_to_polar)
