@@ -833,8 +833,8 @@ class FusionFilter:
         n = self._nodes.n
         r = np.flatnonzero(a["rts"][:n])
         xs, Ps = rts_over(a["t"][r], a["x"][r], a["P"][r], a["Pp"][r], a["phi"][r], a["dxu"][r],
-                          a["t"][idx], a["x"][idx])
-        return xs, Ps[:, :9, :9]
+                          a["t"][idx], a["x"][idx], a["P"][idx])
+        return xs, Ps
 
     def discard_outputs(self) -> int:
         """Drop the unpolled outputs (offline runs read forward_records instead). Returns how many."""
@@ -919,7 +919,7 @@ class FusionFilter:
             if t % self.grid == 0:
                 self.final_grid_t.append(t)
                 self.final_grid_x.append(a["x"][i].copy())
-                self.final_grid_P.append(a["P"][i].copy())
+                self.final_grid_P.append(a["P"][i, :9, :9].copy())
             if a["rts"][i]:
                 self.rts_t.append(t)
                 self.rts_x.append(a["x"][i].copy())

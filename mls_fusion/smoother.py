@@ -20,14 +20,14 @@ from mls_fusion.state import apply_correction
 def rts_over(t_r, x_r, Pf_r, Pp_r, phi_r, dxu_r, t_q, x_q, P_q=None):
     """Smooth over nodes (t_r sorted) and evaluate at query times t_q with forward nominals x_q.
 
-    Returns (x smoothed (M, 22), P smoothed (M, 21, 21)). Queries after the last node keep the
-    forward estimate (and P_q, when given)."""
+    Returns (x smoothed (M, 22), P smoothed (M, 9, 9): the position, velocity and attitude block).
+    Queries after the last node keep the forward estimate (and P_q[:, :9, :9], when given)."""
     t_r = np.asarray(t_r, np.int64)
     N = len(t_r)
     t_q = np.asarray(t_q, np.int64)
     M = len(t_q)
     if N == 0:
-        P = np.zeros((M, K.NE, K.NE)) if P_q is None else np.asarray(P_q)
+        P = np.zeros((M, 9, 9)) if P_q is None else np.asarray(P_q)[:, :9, :9].copy()
         return np.asarray(x_q, float).copy(), P
     dxs = np.zeros((N, K.NE))
     Ps = np.zeros((N, K.NE, K.NE))
@@ -35,38 +35,48 @@ def rts_over(t_r, x_r, Pf_r, Pp_r, phi_r, dxu_r, t_q, x_q, P_q=None):
                    np.ascontiguousarray(dxu_r), dxs, Ps)
     b = np.searchsorted(t_r, t_q, side="left")
     dx = np.zeros((M, K.NE))
-    P = np.zeros((M, K.NE, K.NE))
+    P = np.zeros((M, 9, 9))
+    Ps9 = Ps[:, :9, :9]
     exact = (b < N) & (t_r[np.minimum(b, N - 1)] == t_q)
     inner = (~exact) & (b > 0) & (b < N)
     after = b >= N
     before = (b == 0) & ~exact
     e = np.flatnonzero(exact)
     dx[e] = dxs[b[e]]
-    P[e] = Ps[b[e]]
-    i = np.flatnonzero(inner)
-    if len(i):
+    P[e] = Ps9[b[e]]
+    inner_idx = np.flatnonzero(inner)
+    for c0 in range(0, len(inner_idx), 16384):          # in chunks: bounded temporaries
+        i = inner_idx[c0:c0 + 16384]
         bb = b[i]
         aa = bb - 1
         al = ((t_q[i] - t_r[aa]) / (t_r[bb] - t_r[aa]).astype(float))[:, None]
         dx[i] = (1 - al) * dxs[aa] + al * (dxs[bb] + dxu_r[bb])
-        P[i] = (1 - al[:, :, None]) * Ps[aa] + al[:, :, None] * Ps[bb]
+        P[i] = (1 - al[:, :, None]) * Ps9[aa] + al[:, :, None] * Ps9[bb]
     j = np.flatnonzero(before)
     dx[j] = dxs[0]
-    P[j] = Ps[0]
+    P[j] = Ps9[0]
     j = np.flatnonzero(after)
     if len(j):
-        P[j] = Ps[-1] if P_q is None else np.asarray(P_q)[j]
+        P[j] = Ps9[-1] if P_q is None else np.asarray(P_q)[j][:, :9, :9]
     xs = apply_correction(np.asarray(x_q, float), dx)
     return xs, P
 
 
-def smooth(filt):
-    """RTS over a finished FusionFilter(keep_history=True): (t_ns, x (N, 22), P (N, 21, 21)) on its grid."""
+def smooth(filt, release: bool = True):
+    """RTS over a finished FusionFilter(keep_history=True): (t_ns, x (N, 22), P (N, 9, 9)) on its
+    grid. ``release`` frees the filter's stored history as it is consumed (memory)."""
     if not filt.rts_t or not filt.final_grid_t:
         raise ValueError("no history to smooth (keep_history=False or no data)")
-    t_r = np.array(filt.rts_t, np.int64)
-    t_q = np.array(filt.final_grid_t, np.int64)
-    xs, Ps = rts_over(t_r, np.array(filt.rts_x), np.array(filt.rts_Pf), np.array(filt.rts_Pp),
-                      np.array(filt.rts_phi), np.array(filt.rts_dxu), t_q, np.array(filt.final_grid_x),
-                      np.array(filt.final_grid_P))
+
+    def take(name, dtype=float):
+        lst = getattr(filt, name)
+        a = np.array(lst, dtype)
+        if release:
+            lst.clear()
+        return a
+
+    t_r = take("rts_t", np.int64)
+    t_q = take("final_grid_t", np.int64)
+    xs, Ps = rts_over(t_r, take("rts_x"), take("rts_Pf"), take("rts_Pp"), take("rts_phi"), take("rts_dxu"),
+                      t_q, take("final_grid_x"), take("final_grid_P"))
     return t_q, xs, Ps
