@@ -21,6 +21,7 @@ COMMANDS: list[tuple[str, str]] = [
     ("process", "mls.process"),
     ("georef", "mls_georef.command"),
     ("evaluate", "mls_georef.evaluate.command"),
+    ("calibrate", "mls_georef.calibrate.command"),
     ("emulate", "mls.emulate"),
     ("launch", "mls.launch"),
     ("record", "mls.record"),
