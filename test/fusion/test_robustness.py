@@ -103,3 +103,23 @@ def test_never_nan_under_garbage_stream():
     outs = f.poll_outputs()
     assert len(outs) > 500 and all_finite(outs)
     assert np.isfinite(f.x).all() and np.isfinite(f.P).all()
+
+
+def test_batch_with_bad_samples_equals_one_by_one():
+    f1, t = started()
+    f2, _ = started()
+    g, a = static_imu(Rotation.identity(), 0.5, 200.0, arw=1e-3, vrw=1e-2, seed=9)[1:]
+    tt = t + 5_000_000 * np.arange(1, 101)
+    tt[10] = tt[9]            # duplicate
+    tt[20] = tt[18]           # backwards
+    g = g.copy()
+    g[30, 1] = np.nan
+    f1.add_imu_batch(tt, g, a)
+    for i in range(len(tt)):
+        f2.add_imu(tt[i], g[i], a[i])
+    assert f1.counters == f2.counters
+    assert f1.counters["imu_rejected_duplicate"] == 1 and f1.counters["imu_rejected_backwards"] == 1
+    o1, o2 = f1.poll_outputs(), f2.poll_outputs()
+    assert len(o1) == len(o2) > 40
+    assert all(p.t_ns == q.t_ns and p.lat_deg == q.lat_deg and np.array_equal(p.quat_bn_xyzw, q.quat_bn_xyzw)
+               for p, q in zip(o1, o2))
