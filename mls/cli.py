@@ -28,6 +28,7 @@ COMMANDS: list[tuple[str, str]] = [
     ("replay", "mls.replay"),
     ("bag", "mls.bag_command"),
     ("status", "mls.status"),
+    ("view", "mls.view"),
 ]
 
 
