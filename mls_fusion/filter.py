@@ -31,6 +31,7 @@ from mls.earth import MapOrigin, radii
 from mls.errors import MlsError
 from mls_fusion import kernels as K
 from mls_fusion import models as M
+from mls_fusion.output import map_position
 from mls_fusion.params import FusionParams
 from mls_fusion.state import make_state
 
@@ -866,7 +867,7 @@ class FusionFilter:
                                     _r_ne(math.radians(o.lat_deg), math.radians(o.lon_deg)))
             e0, r0 = self._orig_cache
             rne = _r_ne(x[0], x[1])
-            out.pos_map = r0.T @ (_ecef(x[0], x[1], x[2]) - e0)
+            out.pos_map = map_position(self.origin, x[None, :])[0]
             out.quat_bmap_xyzw = _quat_xyzw(r0.T @ rne @ _dcm(x))
         return out
 
