@@ -112,8 +112,8 @@ class HokuyoNode(MlsNode):
             self.rate.tick(t_ns)
 
     def diagnostics(self):
-        level, message, values = device_status(self.reader, self.client.address)
-        values.update(self.client.diagnostics())
+        level, message, link = device_status(self.reader, self.client.address)
+        values = {**self.client.diagnostics(), **link}     # the reader's link counters win
         values.update(self.rate.values("scan_"))
         if level == DIAG_OK:
             level = self.rate.level() if self.rate.count else DIAG_WARN

@@ -185,8 +185,9 @@ class ScanStamper:
                                                       + self.rx_delay_s) * 1e9
             self.counters["stamped_host"] += 1
         self.mode = mode
-        stamp = t_edge + (self.scs_phase_s + raw.first_step * self.time_increment_s + self.time_offset_s) * 1e9
-        return int(round(stamp)), mode
+        # integer ns + the offset: a float sum at ~1.8e18 ns would round to 256 ns
+        offset_ns = round((self.scs_phase_s + raw.first_step * self.time_increment_s + self.time_offset_s) * 1e9)
+        return int(round(t_edge)) + int(offset_ns), mode
 
     def _host_time_of_timer(self, raw: RawScan) -> float:
         """Filtered map sensor timer -> host receive time: slope by least squares over the window,
