@@ -71,6 +71,14 @@ _HARMONIC = {
 
 _WINDOW = {"start_s": _pos(), "end_s": _pos()}
 
+_STATION = {
+    "name": Field("str", default=""),
+    "position_m": Field("vec3", doc="base_link origin while standing, map ENU"),
+    "rpy_deg": Field("vec3", doc="roll, pitch, yaw of base_link while standing (R_b^map = Rz Ry Rx)"),
+    "dwell_s": Field("float", min=0.1, doc="standing still at this pose"),
+    "move_s": Field("float", default=3.0, min=0.1, doc="moving/tilting from the previous station's pose"),
+}
+
 SCENARIO_SCHEMA: dict = {
     "name": Field("str", default="scenario"),
     "extends": Field("str", default=None, nullable=True,
@@ -95,6 +103,9 @@ SCENARIO_SCHEMA: dict = {
         "speed_mps": Field("float", default=1.2, min=0.01),
         "ramp_s": Field("float", default=1.5, min=0.05),
         "grid_hz": Field("float", default=200.0, min=20.0),
+        "stations": ListOf(_STATION, doc="static stations of a calibration survey: when given, the walk is "
+                                         "these poses (standing dwell_s each, smooth moves of move_s between "
+                                         "them, no gait) and legs are ignored"),
         "legs": ListOf(_LEG, default=lambda: [{"kind": "stand", "duration_s": 20.0},
                                               {"kind": "straight", "length_m": 20.0}], min_items=1),
         "gait": {

@@ -58,8 +58,38 @@ def _run_speed(t, T, Ta, v):
     return v * np.minimum(smoothstep(t / Ta), smoothstep((T - t) / Ta)) * ((t >= 0) & (t <= T))
 
 
+def station_walk(walk: dict) -> tuple[np.ndarray, np.ndarray, float]:
+    """A calibration survey (``walk.stations``): stand at each station's pose for dwell_s, then move
+    to the next one over its move_s (all six channels blended with the quintic smoothstep, yaw the
+    short way round; no gait). The first station starts at t = 0 (its move_s is not used).
+    Returns what :func:`nominal_walk` returns."""
+    st = walk["stations"]
+    poses = np.array([list(s["position_m"]) + [math.radians(a) for a in s["rpy_deg"]] for s in st], float)
+    for k in range(1, len(poses)):     # yaw the short way round
+        d = (poses[k, 5] - poses[k - 1, 5] + math.pi) % (2 * math.pi) - math.pi
+        poses[k, 5] = poses[k - 1, 5] + d
+    starts, t = [], 0.0
+    for k, s in enumerate(st):
+        if k:
+            t += s["move_s"]
+        starts.append(t)
+        t += s["dwell_s"]
+    duration = t
+    dt = 1.0 / walk["grid_hz"]
+    tg = np.arange(-PAD_S, duration + PAD_S + 0.5 * dt, dt)
+    ch = np.repeat(poses[:1], tg.size, axis=0)
+    for k in range(1, len(st)):
+        t_move = starts[k] - st[k]["move_s"]
+        f = smoothstep((tg - t_move) / st[k]["move_s"])[:, None]
+        ch = np.where(tg[:, None] >= t_move, poses[k - 1] + f * (poses[k] - poses[k - 1]), ch)
+    return tg, ch, duration
+
+
 def nominal_walk(walk: dict) -> tuple[np.ndarray, np.ndarray, float]:
-    """Sample the walk on its grid: (t_s (M,), channels (M, 6) = x, y, z, roll, pitch, yaw, duration_s)."""
+    """Sample the walk on its grid: (t_s (M,), channels (M, 6) = x, y, z, roll, pitch, yaw, duration_s).
+    With ``walk.stations`` the walk is a calibration survey (:func:`station_walk`)."""
+    if walk.get("stations"):
+        return station_walk(walk)
     v = walk["speed_mps"]
     Ta = walk["ramp_s"]
     legs = walk["legs"]
