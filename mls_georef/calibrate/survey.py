@@ -141,6 +141,8 @@ class StationReturns:
     rpy: np.ndarray
     crop: list | None
     angle: np.ndarray | None = None   # [rad] per return; None: from the step
+    sigma_xyz: np.ndarray | None = None   # (3,) [m] of this station's pose; None: survey.sigma
+    sigma_rpy: np.ndarray | None = None   # (3,) [rad] roll, pitch, yaw; None: survey.sigma
 
 
 @dataclass
@@ -156,15 +158,11 @@ class Survey:
     assignment: dict
 
 
-def load_survey(path: str | Path) -> Survey:
-    """Read SURVEY.yaml and the files it names."""
-    from mls_georef.calibration import load_calibration
-    path = Path(path)
-    doc = validate(load_yaml(path), SURVEY_SCHEMA, str(path))["mls_calibration_survey"]
-    base = path.parent
-    cal = load_calibration(base / doc["calibration"])
-    calib0 = np.concatenate([cal.lever_arm_m, np.radians(cal.boresight_deg)])
-    sig = {k.rsplit("_", 1)[0]: (np.radians(v) if k.endswith("_deg") else v) for k, v in doc["sigma"].items()}
+def read_reference_planes(tls_stations: list[dict], planes: list[dict], base: Path, sig: dict, path: str):
+    """The reference planes of a survey (the ``tls_stations`` and ``planes`` lists of SURVEY.yaml or
+    PLANES.yaml, CSV paths relative to ``base``; ``sig``: SI σ with keys tls_se, tls_ze, tls_re).
+    Returns (plane names, TlsPolarObs | None, TlsCartesianObs | None)."""
+    doc = {"tls_stations": tls_stations, "planes": planes}
     tls_names = [t["name"] for t in doc["tls_stations"]]
     tpos = np.array([t["position_m"] for t in doc["tls_stations"]], float).reshape(-1, 3)
     trot = np.array([rotation_from_rpy(*np.radians(t["rpy_deg"])).as_matrix() for t in doc["tls_stations"]]).reshape(-1, 3, 3)
@@ -202,6 +200,19 @@ def load_survey(path: str | Path) -> Survey:
     tls_cart = None
     if cart["xyz"]:
         tls_cart = TlsCartesianObs(np.concatenate(cart["xyz"]), np.concatenate(cart["cov"]), np.concatenate(cart["plane"]))
+    return names, tls_polar, tls_cart
+
+
+def load_survey(path: str | Path) -> Survey:
+    """Read SURVEY.yaml and the files it names."""
+    from mls_georef.calibration import load_calibration
+    path = Path(path)
+    doc = validate(load_yaml(path), SURVEY_SCHEMA, str(path))["mls_calibration_survey"]
+    base = path.parent
+    cal = load_calibration(base / doc["calibration"])
+    calib0 = np.concatenate([cal.lever_arm_m, np.radians(cal.boresight_deg)])
+    sig = {k.rsplit("_", 1)[0]: (np.radians(v) if k.endswith("_deg") else v) for k, v in doc["sigma"].items()}
+    names, tls_polar, tls_cart = read_reference_planes(doc["tls_stations"], doc["planes"], base, sig, str(path))
     stations = []
     for s in doc["stations"]:
         c = read_csv(base / s["returns"], ("scan", "step", "range_m"), ("angle_deg",))
@@ -337,9 +348,12 @@ def survey_problem(survey: Survey) -> tuple[CalibrationProblem, Assignment]:
     asg = assign_and_average(survey)
     frames = _plane_frames(survey)
     sig = survey.sigma
+    sxyz = np.array([s.sigma_xyz if s.sigma_xyz is not None else np.full(3, sig["pose_xyz"])
+                     for s in survey.stations], float)
+    srpy = np.array([s.sigma_rpy if s.sigma_rpy is not None else
+                     np.array([sig["pose_rp"], sig["pose_rp"], sig["pose_yaw"]]) for s in survey.stations], float)
     poses = StationPoses(np.array([s.xyz for s in survey.stations]), np.array([s.rpy for s in survey.stations]),
-                         sig["pose_xyz"], np.array([sig["pose_rp"], sig["pose_rp"], sig["pose_yaw"]]),
-                         [s.name for s in survey.stations])
+                         sxyz, srpy, [s.name for s in survey.stations])
     prob = CalibrationProblem(asg.laser, poses, np.array([f[0] for f in frames]), np.array([f[1] for f in frames]),
                               survey.calib0, tls_polar=survey.tls_polar, tls_cart=survey.tls_cart,
                               plane_names=list(survey.plane_names), tie_yaw=survey.tie_yaw)
