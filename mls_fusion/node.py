@@ -5,10 +5,12 @@ base_link, R_b^map, on the 10 ms grid of the time base), /fix, /imu/data (the ra
 fused orientation), /tf (odom -> base_link), /tf_static (map -> odom identity unless
 publish_map_to_odom is false, base_link -> gnss, earth -> map) and /diagnostics.
 
-Inputs are processed in the order they were published (the DDS source timestamp), after a short
-hold (``reorder_hold_s``): messages of different topics that are pending together reach the
-filter in publication order, so replaying a bag gives exactly the poses of
-``mls process --forward-only`` on it. Everything else (delays, gating, outages) is the core's.
+Inputs are processed as they arrive (the lowest latency, outputs evenly spaced). With
+``reorder_hold_s`` > 0 they are held that long and processed in the order they were published (the
+DDS source timestamp): messages of different topics then reach the filter in publication order even
+when delivery reorders them, so replaying a bag gives exactly the poses of
+``mls process --forward-only`` on it (the replay test uses 1 s). Everything else (delays, gating,
+outages) is the core's.
 """
 from __future__ import annotations
 
@@ -39,7 +41,7 @@ PARAMS = [
     Param("reliable", False, "subscribe reliable (replay tests) instead of best-effort"),
     Param("publish_tf", True, "publish odom -> base_link on /tf"),
     Param("publish_map_to_odom", True, "publish the identity map -> odom on /tf_static (off: a SLAM stack owns it)"),
-    Param("reorder_hold_s", 0.01, "hold inputs this long [s] to process them in publication order"),
+    Param("reorder_hold_s", 0.0, "> 0: hold inputs this long [s] and process them in publication order"),
     Param("map_frame", contract.Frame.MAP, "frame id of map"),
     Param("odom_frame", contract.Frame.ODOM, "frame id of odom"),
     Param("base_frame", contract.Frame.BASE_LINK, "frame id of base_link"),
@@ -87,10 +89,14 @@ class FusionNode(MlsNode):
         self.pub_static = BytesPublisher(self, contract.TF_STATIC)
         self._static_sent_with_origin = False
         self._send_static()
-        self.create_timer(0.005, self._drain)
+        if self.hold_ns > 0:
+            self.create_timer(0.005, self._drain)
 
     # -- inputs ------------------------------------------------------------------------------
     def _on_raw(self, topic: str, raw: bytes, info: Any) -> None:
+        if self.hold_ns == 0:
+            self._process(topic, raw)
+            return
         src = int(info.get("source_timestamp", 0)) if isinstance(info, dict) else 0
         heapq.heappush(self._heap, (src, self._seq, topic, raw))
         self._seq += 1

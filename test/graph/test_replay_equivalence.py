@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 
 from mls import contract
 from mls import messages as M
@@ -35,7 +36,11 @@ def sim_bag(tmp_path_factory):
     d = tmp_path_factory.mktemp("replay_eq")
     simulate(None, d / "bag", duration_s=24.0, truth_points=False, progress=False)
     with open_bag(d / "bag") as b:
-        (d / "system.yaml").write_text(b.custom_data[contract.META_SYSTEM])
+        system = yaml.safe_load(b.custom_data[contract.META_SYSTEM])
+        # the fusion node holds inputs 1 s to restore publication order, so poses come ~1 s after
+        # their scans: the georef node must wait longer than that before it gives a scan up
+        system["georef"] = {"pose_timeout_s": 5.0}
+        (d / "system.yaml").write_text(yaml.safe_dump(system))
         (d / "calibration.yaml").write_text(b.custom_data[contract.META_CALIBRATION])
     return d
 
