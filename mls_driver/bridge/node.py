@@ -106,6 +106,7 @@ class BridgeNode(MlsNode):
         if level == DIAG_OK and self.rates[contract.IMU_RAW.name].count == 0:
             level, message = DIAG_WARN, message + ", no IMU sample yet"
         d["session"] = str(self.session)
+        d["device"] = self.port
         return [("device", level, message, "", values), ("clock", c_level, c_msg, "", d)]
 
     def close(self) -> None:

@@ -119,7 +119,7 @@ class GnssNode(MlsNode):
             level, message = DIAG_WARN, f"{message}, but no {self.format} frames (format mismatch?)"
         pos = self.position_type.value if self.position_type else "none"
         base = self.baseline_type.value if self.baseline_type else "none"
-        d.update({"solution_type": pos, "baseline_solution_type": base, "format": self.format})
+        d.update({"device": self.port, "solution_type": pos, "baseline_solution_type": base, "format": self.format})
         if self.position_type is None:
             s_level, s_msg = DIAG_WARN, "no solution yet"
         elif self.position_type is SolutionType.NONE:

@@ -119,7 +119,8 @@ class HokuyoNode(MlsNode):
             level = self.rate.level() if self.rate.count else DIAG_WARN
             message = f"streaming from {self.client.address}" if self.rate.count else message + ", no scan yet"
         mode = self.stamper.mode
-        s_values = {**self.stamper.diagnostics(), "scs_messages_bad": str(self.scs_bad)}
+        s_values = {"device": self.client.address, **self.stamper.diagnostics(),
+                    "scs_messages_bad": str(self.scs_bad)}
         if mode == MODE_SCS:
             s_level, s_msg = DIAG_OK, "stamp mode scs (GPS time base from the SCS edges)"
         elif mode == MODE_HOST_TIMER:

@@ -92,15 +92,18 @@ def recorder(start, out: Path, topics: list[str], env: dict) -> Proc:
     return rec
 
 
-def diag_statuses(bag_messages, name: str):
-    """(receive ns, level, message, {key: value}) of the DiagnosticStatus called ``name``."""
+def diag_statuses(bag_messages, name: str, device: str | None = None):
+    """(receive ns, level, message, {key: value}) of the DiagnosticStatus called ``name`` (and, if
+    given, whose 'device' value is ``device``: a concurrent run of the suite on the same domain
+    must not be taken for ours)."""
     out = []
     for topic, t, m in bag_messages:
         if topic != "/diagnostics":
             continue
         for s in m.status:
-            if s.name == name:
-                out.append((t, int(s.level), s.message, {kv.key: kv.value for kv in s.values}))
+            values = {kv.key: kv.value for kv in s.values}
+            if s.name == name and (device is None or values.get("device") == device):
+                out.append((t, int(s.level), s.message, values))
     return out
 
 

@@ -51,6 +51,7 @@ def test_bridge_and_hokuyo_nodes_publish_survive_the_device_vanishing_and_stop_c
     t_kill = time.time_ns()
     time.sleep(3.5)
     assert bridge.alive() and hokuyo.alive()
+    t_relaunch = time.time_ns()
     emu2 = _emulator(procs, env, link, port, "emulator2")
     t_back = time.time_ns()
     time.sleep(7.5)
@@ -115,13 +116,13 @@ def test_bridge_and_hokuyo_nodes_publish_survive_the_device_vanishing_and_stop_c
     assert all(m.source.startswith("scs:") for _, m in by["/time/scs"])
 
     # diagnostics: the vanished device is an ERROR with a reconnect counter; stamp mode and lock
-    for name, nick in (("hokuyo: device", "hokuyo"), ("bridge: device", "bridge")):
-        st = kit.diag_statuses(msgs, name)
-        down = [s for s in st if t_kill + 1_500_000_000 < s[0] < t_back]
+    for name, nick in (("hokuyo: device", f"127.0.0.1:{port}"), ("bridge: device", str(link))):
+        st = kit.diag_statuses(msgs, name, nick)
+        down = [s for s in st if t_kill + 1_500_000_000 < s[0] < t_relaunch]
         assert down and all(s[1] == M.DIAG_ERROR and s[2].startswith("device not connected:") for s in down), (nick, down)
         up = [s for s in st if s[0] > t_back + 5_000_000_000]
         assert up and up[-1][1] == M.DIAG_OK and int(up[-1][3]["reconnects"]) >= 1, (nick, up[-1:])
-    stamping = kit.diag_statuses(msgs, "hokuyo: stamping")
+    stamping = kit.diag_statuses(msgs, "hokuyo: stamping", f"127.0.0.1:{port}")
     assert stamping[-1][3]["stamp mode"] == "scs" and stamping[-1][1] == M.DIAG_OK
-    clock = kit.diag_statuses(msgs, "bridge: clock")
+    clock = kit.diag_statuses(msgs, "bridge: clock", str(link))
     assert clock[-1][3]["lock state"] == "locked" and abs(float(clock[-1][3]["drift ppm"]) - 20.0) < 2.0
