@@ -14,8 +14,9 @@ Inputs
                cloud (PLY without faces, LAS/LAZ, bag): a cloud is fitted locally (plane through
                the k nearest reference points within --fit-radius, distance along its normal)
   --two-pass   the reference is a second pass over the same place: reports the precision
-               RMS/sqrt(2) under the stated equal-quality assumption (nearest point of the
-               other pass, along its fitted normal, so its noise is not averaged away)
+               RMS/sqrt(2) under the stated equal-quality assumption (the point of the other
+               pass nearest within its locally fitted plane, along that normal, so its noise
+               is not averaged away)
   --control    CSV of check points: name,x,y,z,sigma (m) -> residual of the cloud at each
 
 Outputs (in DIR)
@@ -76,7 +77,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-dist", type=float, metavar="M",
                    help="mesh/scene: points farther than M from the reference count as 'no reference' "
                         "(faster for far outliers; default: exact for every point)")
-    p.add_argument("--fit-k", type=int, default=12, metavar="K", help="reference cloud: neighbours per fit (default 12)")
+    p.add_argument("--fit-k", type=int, default=None, metavar="K",
+                   help="reference cloud: neighbours per fit (default 12; 48 with --two-pass)")
     p.add_argument("--fit-radius", type=float, default=0.5, metavar="M",
                    help="reference cloud: neighbours farther than this are ignored; fewer than 5 = no reference (default 0.5 m)")
     p.add_argument("--viewpoint", metavar="X,Y,Z", help="reference cloud: orient fitted normals toward this point (m)")

@@ -30,7 +30,7 @@ from .stats import Region, by_label, by_range, by_regions, clipped, summary
 
 TWO_PASS_ASSUMPTION = (
     "Both passes are assumed of equal quality with independent errors along the surface normal: "
-    "each distance is (point of A) - (one point of B) along B's fitted normal, so var(d) = "
+    "each distance is (point of A) - (one point of B, the nearest within B's fitted plane) along its normal, so var(d) = "
     "sigma_A^2 + sigma_B^2 = 2 sigma^2 and the per-pass precision is sigma = RMS / sqrt(2). "
     "Systematic differences between the passes (e.g. trajectory or boresight errors seen from "
     "opposite directions) are included in the RMS; the mean shows their common part.")
@@ -41,8 +41,10 @@ class EvaluationResult:
     """distance_m (N,) signed, NaN = no reference; xyz (N, 3) of the evaluated points; report: the
     dict written to report.json; cloud: the input cloud (for the scalar-field output) or None;
     label: per-point reference label (scene surface kind) or None; extra["reference_index"]: for a
-    two-pass evaluation, the index of the matched point of the other pass (-1: none), so per-point
-    sigmas of both passes can be combined into a predicted precision."""
+    two-pass evaluation, the index of the matched point of the other pass (-1: none), and
+    extra["reference_normal"] (N, 3) the unit normal each distance was measured along (NaN: none), so
+    per-point covariances of both passes can be combined into a predicted precision
+    (:mod:`mls_georef.evaluate.predict`)."""
 
     distance_m: np.ndarray
     xyz: np.ndarray
@@ -119,6 +121,10 @@ def evaluate_cloud(points_xyz: np.ndarray, reference: Any, clip: float | None = 
     extra = {}
     if rd.reference_index is not None:
         extra["reference_index"] = rd.reference_index      # two-pass: the matched point of the other pass
+    if rd.normal is not None:
+        extra["reference_normal"] = rd.normal              # two-pass: the unit normal d was measured along
+    if rd.fit_rms is not None:
+        extra["reference_fit_rms"] = rd.fit_rms            # two-pass: RMS residual of that plane fit [m]
     return EvaluationResult(d, xyz, report, cloud, rd.label, extra)
 
 

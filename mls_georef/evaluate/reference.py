@@ -11,9 +11,15 @@ reference and the points share (``map`` for mls products), positive on the refer
     nearest reference points within ``radius_m`` are fitted with a plane (least squares through
     their centroid m, normal n = eigenvector of the smallest eigenvalue of their covariance) and
     d = (p - m) · n. The fit averages the reference noise down (by about 1/k in variance).
-  * ``method="nearest"`` (two-pass precision): d = (p - q) · n_q with q the nearest reference
-    point and n_q the plane normal fitted around q. No averaging: one reference point's own
-    noise enters d, so for two passes of equal quality var(d) = 2 σ² and σ = RMS / √2 holds.
+  * ``method="nearest"`` (two-pass precision): a plane is fitted through the ``k`` nearest
+    reference points of p (normal n), and q is the one of them nearest to p *within that plane*;
+    d = (p - q) · n. No averaging: one reference point's own noise enters d, so for two passes of
+    equal quality var(d) = 2 σ² and σ = RMS / √2 holds. (Taking q as the nearest in 3-D would
+    select, on clouds as dense as the noise, the reference points displaced towards p and shrink
+    the RMS; a plane through few points of one scan line is ill-determined, hence the larger
+    default k of 48 for this method, and pairs whose neighbours spread less than
+    ``min_spread_m`` (default 2 cm) across their main line get no reference: there the normal
+    rotates freely about the scan line and (p - q)·δn, not the noise, dominates d.)
 
   Points with fewer than ``min_neighbours`` reference points within ``radius_m`` get NaN (no
   reference: non-overlap). Normal orientation of a cloud is not given by the data: with
@@ -39,12 +45,16 @@ from .io import Cloud, EvalInputError, is_bag, read_cloud, read_mesh, read_ply
 @dataclass
 class ReferenceDistances:
     """distance_m (N,) signed, NaN where no reference; label (N,) str per point or None (e.g. the
-    scene surface kind); closest_point (N, 3) or None; reference_index (N,) or None."""
+    scene surface kind); closest_point (N, 3) or None; reference_index (N,) or None; normal (N, 3)
+    the unit normal the distance was measured along (cloud "nearest"; NaN where none) or None;
+    fit_rms (N,) the RMS residual of that plane fit [m] (large at edges and on curved surfaces)."""
 
     distance_m: np.ndarray
     label: np.ndarray | None = None
     closest_point: np.ndarray | None = None
     reference_index: np.ndarray | None = None     # cloud "nearest": index of the matched reference point, -1 none
+    normal: np.ndarray | None = None              # cloud "nearest": the fitted normal at that point
+    fit_rms: np.ndarray | None = None             # cloud "nearest": RMS residual of that plane fit [m]
 
 
 class MeshReference:
@@ -76,9 +86,11 @@ class MeshReference:
         return ReferenceDistances(d, lab, r.closest_point)
 
 
-def fit_planes(ref_local: np.ndarray, idx: np.ndarray, valid: np.ndarray):
+def fit_planes(ref_local: np.ndarray, idx: np.ndarray, valid: np.ndarray, spread: bool = False):
     """Least-squares planes through ref points ``idx`` (n, k) where ``valid``: centroid (n, 3),
-    unit normal (n, 3), rms of the residuals (n,) m."""
+    unit normal (n, 3), rms of the residuals (n,) m; with ``spread`` also the RMS spread of the
+    points along the plane's narrower in-plane axis (n,) m (sqrt of the middle eigenvalue: near
+    zero when the points lie on one scan line and the normal is ill-determined)."""
     w = valid.astype(np.float64)
     cnt = np.maximum(w.sum(axis=1), 1.0)
     nb = ref_local[idx]                                              # (n, k, 3)
@@ -86,6 +98,8 @@ def fit_planes(ref_local: np.ndarray, idx: np.ndarray, valid: np.ndarray):
     q = (nb - m[:, None, :]) * w[..., None]
     cov = np.einsum("nki,nkj->nij", q, q) / cnt[:, None, None]
     evals, evecs = np.linalg.eigh(cov)
+    if spread:
+        return m, evecs[:, :, 0], np.sqrt(np.maximum(evals[:, 0], 0.0)), np.sqrt(np.maximum(evals[:, 1], 0.0))
     return m, evecs[:, :, 0], np.sqrt(np.maximum(evals[:, 0], 0.0))
 
 
@@ -94,8 +108,9 @@ class CloudReference:
 
     kind = "cloud"
 
-    def __init__(self, xyz: np.ndarray, method: str = "plane", k: int = 12, radius_m: float = 0.5,
-                 min_neighbours: int = 5, viewpoint: np.ndarray | None = None, source: str = "") -> None:
+    def __init__(self, xyz: np.ndarray, method: str = "plane", k: int | None = None, radius_m: float = 0.5,
+                 min_neighbours: int = 5, viewpoint: np.ndarray | None = None, source: str = "",
+                 min_spread_m: float | None = None) -> None:
         if method not in ("plane", "nearest"):
             raise EvalInputError(f"reference cloud method must be 'plane' or 'nearest', not {method!r}")
         xyz = np.asarray(xyz, np.float64)
@@ -104,6 +119,11 @@ class CloudReference:
         self.offset = np.round(0.5 * (xyz.min(axis=0) + xyz.max(axis=0)))
         self.ref = xyz - self.offset
         self.tree = cKDTree(self.ref)
+        if k is None:
+            k = 48 if method == "nearest" else 12
+        if min_spread_m is None:
+            min_spread_m = 0.02 if method == "nearest" else 0.0
+        self.min_spread = float(min_spread_m)
         self.method, self.k, self.radius, self.min_nb = method, int(min(k, len(xyz))), float(radius_m), int(min_neighbours)
         self.source = source
         c = self.ref.mean(axis=0)
@@ -117,6 +137,7 @@ class CloudReference:
                "nearest reference point, distance along the plane normal fitted around it (no averaging)")
         return {"kind": "cloud", "source": self.source, "points": int(len(self.ref)), "method": self.method,
                 "how": how, "k": self.k, "radius_m": self.radius, "min_neighbours": self.min_nb,
+                "min_spread_m": self.min_spread if self.method == "nearest" else None,
                 "normal_orientation": ("towards the viewpoint" if self.view is not None else
                                        "away from the reference centroid lowered by half its horizontal extent"),
                 "local_offset_m": self.offset.tolist()}
@@ -131,6 +152,8 @@ class CloudReference:
         p = np.asarray(points, np.float64) - self.offset
         out = np.full(len(p), np.nan)
         ref_idx = np.full(len(p), -1, np.int64) if self.method == "nearest" else None
+        ref_n = np.full((len(p), 3), np.nan) if self.method == "nearest" else None
+        ref_rms = np.full(len(p), np.nan) if self.method == "nearest" else None
         for i0 in range(0, len(p), chunk):
             pc = p[i0:i0 + chunk]
             if self.method == "plane":
@@ -144,27 +167,31 @@ class CloudReference:
                 d = np.full(len(pc), np.nan)
                 d[ok] = np.einsum("ij,ij->i", pc[ok] - m, n)
             else:
-                d1, i1 = self.tree.query(pc, k=1, distance_upper_bound=self.radius, workers=-1)
-                ok = np.isfinite(d1)
-                q = self.ref[i1[ok]]
-                dist, idx = self.tree.query(q, k=self.k, distance_upper_bound=self.radius, workers=-1)
-                dist, idx = dist.reshape(len(q), -1), idx.reshape(len(q), -1)
+                # the k nearest of p in B, a plane fitted through them, and the partner q the one
+                # nearest to p *in that plane*: choosing q by 3-D distance would prefer the B points
+                # whose noise moved them towards p (on dense clouds, whose spacing is of the order of
+                # the noise, that halves the variance of d); q's own noise enters d in full
+                dist, idx = self.tree.query(pc, k=self.k, distance_upper_bound=self.radius, workers=-1)
+                dist, idx = dist.reshape(len(pc), -1), idx.reshape(len(pc), -1)
                 valid = np.isfinite(dist)
                 idx = np.where(valid, idx, 0)
-                good = valid.sum(axis=1) >= self.min_nb
-                m, n, _ = fit_planes(self.ref, idx, valid)
+                m, n, frms, spread = fit_planes(self.ref, idx, valid, spread=True)
+                good = (valid.sum(axis=1) >= self.min_nb) & (spread >= self.min_spread)
                 n = self._orient(m, n)
-                dd = np.einsum("ij,ij->i", pc[ok] - q, n)
-                dd[~good] = np.nan
-                d = np.full(len(pc), np.nan)
-                d[ok] = dd
-                ri = np.full(len(pc), -1, np.int64)
-                ri[np.nonzero(ok)[0][good]] = i1[ok][good]
+                v = pc[:, None, :] - self.ref[idx]                                   # (n, k, 3)
+                dn = np.einsum("nkj,nj->nk", v, n)
+                inplane = np.where(valid, np.einsum("nkj,nkj->nk", v, v) - dn * dn, np.inf)
+                j = np.argmin(inplane, axis=1)
+                rows = np.arange(len(pc))
+                d = np.where(good, dn[rows, j], np.nan)
+                ri = np.where(good, idx[rows, j], -1)
                 ref_idx[i0:i0 + len(pc)] = ri
+                ref_n[i0:i0 + len(pc)] = np.where(good[:, None], n, np.nan)
+                ref_rms[i0:i0 + len(pc)] = np.where(good, frms, np.nan)
             out[i0:i0 + chunk] = d
             if progress is not None:
                 progress.update(min(len(p), i0 + chunk))
-        return ReferenceDistances(out, reference_index=ref_idx)
+        return ReferenceDistances(out, reference_index=ref_idx, normal=ref_n, fit_rms=ref_rms)
 
 
 def scene_mesh(path: str | Path):
