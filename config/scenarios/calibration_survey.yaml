@@ -41,9 +41,11 @@ walk:
     - {name: ST9, position_m: [0.216, -0.666, 1.3], rpy_deg: [-9.0, -5.9, 87.0], dwell_s: 8.0, move_s: 3.0}
     - {name: ST10, position_m: [0.566, -0.411, 1.3], rpy_deg: [7.0, -1.4, 87.0], dwell_s: 8.0, move_s: 3.0}
 
-calibration:        # the TRUE mounting (the field's)
-  lever_arm_m: [0.2563, -0.0957, -0.0653]
-  boresight_deg: [89.5296, -0.6338, 119.4931]
+calibration:        # the TRUE mounting is the default scenario's (= the field's to 0.004 deg); the
+                    # system believes an approximate one (the initial values of the calibration,
+                    # written as the bag's mls.calibration): 1.5 cm, 0.2-0.3 deg off
+  believed_lever_arm_m: [0.2713, -0.0857, -0.0653]
+  believed_boresight_deg: [89.73, -0.63, 119.79]
 
 output:
   truth_points: false
