@@ -92,6 +92,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     b.add_argument("--sigma-laser", type=float, nargs=2, default=[0.01, 0.01], metavar=("D_M", "A_DEG"),
                    help="a-priori σ of one raw return: range [m], angle [deg] (default 0.01 0.01)")
     b.add_argument("--tie-yaw", action="store_true", help="one attitude group (σψ/σφθ kept), as the paper")
+    b.add_argument("--assign", type=float, nargs=2, default=[0.10, 0.03], metavar=("DIST_M", "MARGIN_M"),
+                   help="plane assignment: largest distance to a plane [m], edge margin [m] (default 0.10 0.03)")
     r.add_argument("--no-vce", action="store_true", help="keep the a-priori σ (no variance component estimation)")
     r.add_argument("--fix-group", action="append", default=[], metavar="GROUP",
                    help="keep this group's a-priori σ in the VCE (laser_d, laser_a, tls_se, tls_ze, "
@@ -251,6 +253,9 @@ def _run(args) -> int:
             raise CalibrateArgumentError("--min-still-s and --sigma-laser must be positive, --trim-s not negative")
         opt = BagOptions(truth_poses=args.truth_poses, min_still_s=args.min_still_s, trim_s=args.trim_s,
                          laser_d=args.sigma_laser[0], laser_a=np.radians(args.sigma_laser[1]), tie_yaw=args.tie_yaw)
+        if min(args.assign) < 0:
+            raise CalibrateArgumentError("--assign: distance and margin must not be negative")
+        opt.assignment.update(distance_m=args.assign[0], margin_m=args.assign[1])
         windows = None if args.stations == "auto" else Path(args.stations)
         survey, infos = bag_survey(inputs, args.planes, windows_path=windows, calibration_path=args.calibration,
                                    opt=opt)

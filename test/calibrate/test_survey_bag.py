@@ -153,3 +153,17 @@ def test_closing_the_loop_on_bags(survey_bag, bag_calibration, tmp_path):
         rms[name] = rep["cloud_vs_scene"]["rms_m"]
     print(f"cloud RMS vs true surfaces: true calibration {rms['true']:.4f} m, estimated {rms['est']:.4f} m")
     assert rms["est"] <= 1.2 * rms["true"], rms
+
+
+@pytest.mark.slow
+def test_two_bags_are_one_survey(survey_bag, tmp_path):
+    d, truth, _ = survey_bag
+    (tmp_path / "second").symlink_to(d / "bag", target_is_directory=True)
+    args = _parse(["run", d / "bag", tmp_path / "second", "--planes", d / "tls" / "planes.yaml",
+                   "-o", tmp_path / "out", "--truth-poses", "--no-vce", "--assign", 0.08, 0.03])
+    assert command.run(args) == 0
+    rep = (tmp_path / "out" / "report.md").read_text()
+    assert "| bag:ST10 | bag |" in rep and "| second:ST10 | second |" in rep
+    cal = load_calibration(tmp_path / "out" / "calibration.yaml")
+    z = (_vec(cal) - _vec(truth)) / np.concatenate([cal.sigma_lever_m, np.radians(cal.sigma_boresight_deg)])
+    assert np.all(np.abs(z) < 3), z
