@@ -3,7 +3,9 @@
 The walk (scenario section ``walk``) is built as nominal samples on a fine grid (legs: stand, straight,
 arc, turn on the spot; speed ramps and turns blended with quintic smoothsteps; the gait of a person
 on top: step bobbing, lateral sway, surge, roll/pitch/yaw sway and vibration harmonics), then fitted
-with one quintic interpolating B-spline of (x, y, z, roll, pitch, yaw). The spline IS the truth:
+with one quintic interpolating B-spline of (x, y, z, roll, pitch, yaw). A calibration survey
+(``walk.stations``) instead stands at given poses and moves smoothly between them
+(:func:`station_walk`). The spline IS the truth:
 positions, velocities and accelerations are its value and derivatives, exactly.
 
 - Position: base_link origin in ``map`` (ENU at the map origin), metres.

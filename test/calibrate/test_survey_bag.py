@@ -167,3 +167,24 @@ def test_two_bags_are_one_survey(survey_bag, tmp_path):
     cal = load_calibration(tmp_path / "out" / "calibration.yaml")
     z = (_vec(cal) - _vec(truth)) / np.concatenate([cal.sigma_lever_m, np.radians(cal.sigma_boresight_deg)])
     assert np.all(np.abs(z) < 3), z
+
+
+def test_station_walk_stands_at_the_given_poses():
+    """walk.stations: during each dwell the truth is the station's pose, still; moves are smooth."""
+    from mls_sim.scenario import load_scenario
+    from mls_sim.simulate import truth_motion
+    sc = load_scenario(SCENARIOS / "calibration_survey.yaml")
+    m = truth_motion(sc)
+    t0 = 0.0
+    for k, s in enumerate(sc["walk"]["stations"]):
+        t0 += s["move_s"] if k else 0.0
+        tt = np.linspace(t0 + 0.2, t0 + s["dwell_s"] - 0.2, 7)
+        kin = m.kinematics(tt)
+        assert np.abs(kin.pos - np.asarray(s["position_m"])).max() < 1e-4
+        d = (kin.rpy - np.radians(s["rpy_deg"]) + np.pi) % (2 * np.pi) - np.pi
+        assert np.abs(np.degrees(d)).max() < 1e-3
+        assert np.abs(kin.vel).max() < 1e-3 and np.abs(np.degrees(kin.rpy_dot)).max() < 0.01
+        t0 += s["dwell_s"]
+    assert abs(m.duration_s - t0) < 1e-9
+    moving = m.kinematics(np.linspace(0, t0, 4000))
+    assert np.degrees(np.abs(moving.rpy_dot)).max() < 200       # turns of ~180 deg in 3 s, no jumps
