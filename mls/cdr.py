@@ -1,4 +1,4 @@
-"""Fast CDR encoding of many messages of one fixed layout (the simulator's high-rate topics).
+"""Fast CDR encoding of messages of one fixed layout (the simulator's and the nodes' high-rate topics).
 
 A template message is serialized once by rosbags with sentinel values in the slots that vary
 (stamp, float64 fields); the sentinels' byte offsets are found in the CDR bytes, and N messages are
@@ -55,3 +55,19 @@ class CdrTemplate:
             col = np.ascontiguousarray(np.broadcast_to(np.asarray(columns[name], "<f8"), (n,)))
             buf[:, o:o + 8] = col.view(np.uint8).reshape(n, 8)
         return [row.tobytes() for row in buf]
+
+    def encode_one(self, t_ns: int, values: dict[str, float]) -> bytes:
+        """One message (the live nodes' path: a few µs instead of a full rosbags serialization)."""
+        buf = bytearray(self._raw_bytes)
+        sec, nsec = divmod(int(t_ns), 1_000_000_000)
+        struct.pack_into("<iI", buf, self.stamp_off, sec, nsec)
+        for name, o in self.off.items():
+            struct.pack_into("<d", buf, o, float(values[name]))
+        return bytes(buf)
+
+    @property
+    def _raw_bytes(self) -> bytes:
+        b = getattr(self, "_rb", None)
+        if b is None:
+            b = self._rb = self.raw.tobytes()
+        return b

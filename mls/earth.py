@@ -8,6 +8,7 @@ each and the conventions must be exactly the contract's (docs/interfaces.md).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pymap3d
@@ -83,11 +84,11 @@ class MapOrigin:
     lon_deg: float
     h_m: float
 
-    @property
+    @cached_property
     def ecef(self) -> np.ndarray:
         return geodetic_to_ecef(self.lat_deg, self.lon_deg, self.h_m)
 
-    @property
+    @cached_property
     def r_enu_to_ecef(self) -> np.ndarray:
         """R_map^e (the ENU axes of the origin in ECEF)."""
         return rot_enu_to_ecef(np.radians(self.lat_deg), np.radians(self.lon_deg))

@@ -20,13 +20,12 @@ import time
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from mls import contract
 from mls import messages as M
-from mls.bags import deserialize
+from mls.cdr import CdrTemplate
 from mls.diagnostics import RateMeter
-from mls.earth import MapOrigin
+from mls.earth import OMEGA_IE, MapOrigin
 from mls.ros.base import MlsNode
 from mls.ros.params import Param
 from mls.ros.runtime import BytesPublisher, msg_class, qos_profile, run_node
@@ -72,6 +71,8 @@ class FusionNode(MlsNode):
                       ((contract.IMU_RAW, IMU), (contract.IMU_MAG, MAG), (contract.GNSS_FIX, FIX),
                        (contract.GNSS_BASELINE, BASELINE))}
         self.last_gyro = np.zeros(3)
+        self.last_accel = np.zeros(3)
+        self.last_imu_ns = 0
         self.last_out: FusionOutput | None = None
         self.last_fix_status = M.NAVSAT_STATUS_FIX
         self.published = 0
@@ -79,24 +80,24 @@ class FusionNode(MlsNode):
         # reliable (replay) subscriptions get a deep history so a stall of the executor loses nothing
         qos_in = contract.Qos(2000) if self.p["reliable"] else contract.QOS_SENSOR_SUB
         for topic in _TOPICS:
-            self.create_subscription(msg_class(contract.BY_NAME[topic].msgtype), topic,
-                                     lambda raw, info, t=topic: self._on_raw(t, raw, info), qos_profile(qos_in),
+            if self.hold_ns > 0:   # the source timestamp is in the message info
+                cb = (lambda raw, info, t=topic: self._on_raw(t, raw, info))
+            else:
+                cb = (lambda raw, t=topic: self._process(t, raw))
+            self.create_subscription(msg_class(contract.BY_NAME[topic].msgtype), topic, cb, qos_profile(qos_in),
                                      raw=True)
         self.pub_odom = BytesPublisher(self, contract.ODOMETRY)
         self.pub_fix = BytesPublisher(self, contract.FIX)
         self.pub_imu = BytesPublisher(self, contract.IMU_FUSED)
         self.pub_tf = BytesPublisher(self, contract.TF) if self.p["publish_tf"] else None
         self.pub_static = BytesPublisher(self, contract.TF_STATIC)
-        self._static_sent_with_origin = False
+        self._templates()
         self._send_static()
         if self.hold_ns > 0:
             self.create_timer(0.005, self._drain)
 
     # -- inputs ------------------------------------------------------------------------------
     def _on_raw(self, topic: str, raw: bytes, info: Any) -> None:
-        if self.hold_ns == 0:
-            self._process(topic, raw)
-            return
         src = int(info.get("source_timestamp", 0)) if isinstance(info, dict) else 0
         heapq.heappush(self._heap, (src, self._seq, topic, raw))
         self._seq += 1
@@ -114,14 +115,10 @@ class FusionNode(MlsNode):
         kind, t_ns = ev[0], ev[1]
         self.rates[kind].tick(t_ns)
         if kind == IMU:
-            self.last_gyro = ev[2]
+            self.last_gyro, self.last_accel, self.last_imu_ns = ev[2], ev[3], t_ns
             self.filter.add_imu(t_ns, ev[2], ev[3])
             for out in self.filter.poll_outputs():
                 self._publish(out)
-            if self.last_out is not None:
-                self.pub_imu.publish(M.imu(t_ns, ev[2], ev[3], frame_id=self.frames.base_link,
-                                           orientation_xyzw=self.last_out.quat_bmap_xyzw,
-                                           orientation_cov=self.last_out.cov_att))
         elif kind == FIX:
             if self.origin is None and self._good_origin_fix(ev):
                 self._set_origin(MapOrigin(ev[2], ev[3], ev[4]))
@@ -150,27 +147,58 @@ class FusionNode(MlsNode):
                                 map_to_odom=self.p["publish_map_to_odom"], include=("map_odom", "gnss", "earth"))
         self.pub_static.publish(M.tf_message(tfs))
 
+    def _templates(self) -> None:
+        """CDR templates of the 100 Hz outputs (their bytes equal rosbags' serialization)."""
+        f = self.frames
+        cov = [f"c{i}" for i in range(36)]
+        P = ["px", "py", "pz"]
+        Q = ["qx", "qy", "qz", "qw"]
+        self.t_odom = CdrTemplate(lambda t, v: M.odometry(
+            t, [v[k] for k in P], [v[k] for k in Q], frame_id=f.odom, child_frame_id=f.base_link,
+            pose_cov=np.array([v[k] for k in cov]).reshape(6, 6), linear_velocity=[v["vx"], v["vy"], v["vz"]],
+            angular_velocity=[v["wx"], v["wy"], v["wz"]]), contract.ODOMETRY.msgtype,
+            P + Q + cov + ["vx", "vy", "vz", "wx", "wy", "wz"])
+        self.t_fix = CdrTemplate(lambda t, v: M.nav_sat_fix(
+            t, v["lat"], v["lon"], v["h"], np.array([v[f"c{i}"] for i in range(9)]).reshape(3, 3),
+            status=M.NAVSAT_STATUS_FIX, cov_type=M.COV_KNOWN, frame_id=f.base_link), contract.FIX.msgtype,
+            ["lat", "lon", "h"] + [f"c{i}" for i in range(9)])
+        self.t_tf = CdrTemplate(lambda t, v: M.tf_message([odom_transform(t, [v[k] for k in P], [v[k] for k in Q], f)]),
+                                contract.TF.msgtype, P + Q)
+        self.t_imu = CdrTemplate(lambda t, v: M.imu(
+            t, [v["gx"], v["gy"], v["gz"]], [v["ax"], v["ay"], v["az"]], frame_id=f.base_link,
+            orientation_xyzw=[v[k] for k in Q], orientation_cov=np.array([v[f"o{i}"] for i in range(9)]).reshape(3, 3)),
+            contract.IMU_FUSED.msgtype, Q + [f"o{i}" for i in range(9)] + ["gx", "gy", "gz", "ax", "ay", "az"])
+
     def _publish(self, out: FusionOutput) -> None:
         if out.pos_map is None:
             return
         self.last_out = out
-        r_bn = Rotation.from_quat(out.quat_bn_xyzw)
-        r_bmap = Rotation.from_quat(out.quat_bmap_xyzw)
-        r_map_n = (r_bmap * r_bn.inv()).as_matrix()
+        r_bn = quat_to_matrix(out.quat_bn_xyzw)
+        r_bmap = quat_to_matrix(out.quat_bmap_xyzw)
+        r_map_n = r_bmap @ r_bn.T
         cov6 = np.zeros((6, 6))
         cov6[:3, :3] = out.cov_pos
         cov6[3:, 3:] = r_map_n @ out.cov_att @ r_map_n.T
-        v_body = r_bn.inv().apply(out.vel_enu)
-        omega_ie_n = np.array([0.0, math.cos(math.radians(out.lat_deg)), math.sin(math.radians(out.lat_deg))]) * 7.292115e-5
-        w_body = self.last_gyro - out.gyro_bias - r_bn.inv().apply(omega_ie_n)
-        self.pub_odom.publish(M.odometry(out.t_ns, out.pos_map, out.quat_bmap_xyzw, frame_id=self.frames.odom,
-                                         child_frame_id=self.frames.base_link, pose_cov=cov6,
-                                         linear_velocity=v_body, angular_velocity=w_body))
-        self.pub_fix.publish(M.nav_sat_fix(out.t_ns, out.lat_deg, out.lon_deg, out.h_m, out.cov_pos,
-                                           status=self.last_fix_status, frame_id=self.frames.base_link))
+        v_body = r_bn.T @ out.vel_enu
+        lat = math.radians(out.lat_deg)
+        omega_ie_n = np.array([0.0, math.cos(lat), math.sin(lat)]) * OMEGA_IE
+        w_body = self.last_gyro - out.gyro_bias - r_bn.T @ omega_ie_n
+        p, q = out.pos_map, out.quat_bmap_xyzw
+        pose = {"px": p[0], "py": p[1], "pz": p[2], "qx": q[0], "qy": q[1], "qz": q[2], "qw": q[3]}
+        vals = dict(pose)
+        vals.update({f"c{i}": c for i, c in enumerate(cov6.ravel())})
+        vals.update(vx=v_body[0], vy=v_body[1], vz=v_body[2], wx=w_body[0], wy=w_body[1], wz=w_body[2])
+        self.pub_odom.publish(self.t_odom.encode_one(out.t_ns, vals))
+        fix = {"lat": out.lat_deg, "lon": out.lon_deg, "h": out.h_m}
+        fix.update({f"c{i}": c for i, c in enumerate(np.asarray(out.cov_pos).ravel())})
+        self.pub_fix.publish(self.t_fix.encode_one(out.t_ns, fix))
         if self.pub_tf is not None:
-            self.pub_tf.publish(M.tf_message([odom_transform(out.t_ns, out.pos_map, out.quat_bmap_xyzw,
-                                                             self.frames)]))
+            self.pub_tf.publish(self.t_tf.encode_one(out.t_ns, pose))
+        g, a = self.last_gyro, self.last_accel
+        imu = {"qx": q[0], "qy": q[1], "qz": q[2], "qw": q[3], "gx": g[0], "gy": g[1], "gz": g[2],
+               "ax": a[0], "ay": a[1], "az": a[2]}
+        imu.update({f"o{i}": c for i, c in enumerate(cov6[3:, 3:].ravel())})
+        self.pub_imu.publish(self.t_imu.encode_one(self.last_imu_ns, imu))
         self.published += 1
 
     def diagnostics(self):
@@ -196,6 +224,14 @@ class FusionNode(MlsNode):
         return [("ekf", level, msg, "", vals)]
 
 
+def quat_to_matrix(q) -> np.ndarray:
+    """Rotation matrix of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
 def warm_up(params) -> None:
     """Run the filter's compiled kernels once on synthetic data (2 s static, level, with RTK fixes
     and baselines), so loading them does not stall the first real messages."""
@@ -217,7 +253,14 @@ def warm_up(params) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(FusionNode, argv, check_params=(NAME, PARAMS))
+    import sys
+
+    from mls.ros.params import value_from_args
+    from mls.ros.runtime import ros_argv
+
+    hold = value_from_args(ros_argv(argv if argv is not None else sys.argv), NAME, "reorder_hold_s", 0.0)
+    executor = "single" if isinstance(hold, (int, float)) and hold > 0 else None
+    return run_node(FusionNode, argv, check_params=(NAME, PARAMS), executor=executor)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -24,7 +24,7 @@ from mls.errors import MlsError
 from mls.progress import Progress
 from mls.trajectory import Trajectory
 
-from mls_sim.cdr import CdrTemplate
+from mls.cdr import CdrTemplate
 from mls_sim.scenario import Scenario, load_scenario, scenario_from_dict
 from mls_sim.scene import Scene
 from mls_sim.sensors import (CompassStream, GnssStream, ImuStream, MagStream, TimingStream, dipole_field,

@@ -113,3 +113,26 @@ def declare(node, params: list[Param]) -> dict[str, Any]:
 def system_config(values: dict[str, Any]) -> SystemConfig:
     path = values.get("system_config") or str(default_system_path())
     return load_system(path)
+
+
+def value_from_args(argv: list[str], node_name: str, key: str, default: Any = None) -> Any:
+    """A parameter's value as the command line gives it (``-p key:=v`` wins over --params-file
+    sections for the node or ``/**``), before the node exists (e.g. to choose its executor)."""
+    value = default
+    for f in params_files(argv):
+        try:
+            doc = yaml.safe_load(Path(f).read_text()) or {}
+        except (OSError, yaml.YAMLError):
+            continue
+        for section, body in doc.items():
+            name = str(section).strip("/").split("/")[-1]
+            if section in ("/**", "**") or name == node_name:
+                flat = _flatten((body or {}).get("ros__parameters") or {})
+                if key in flat:
+                    value = flat[key]
+    for i, a in enumerate(argv):
+        if a == "-p" and i + 1 < len(argv):
+            k, _, v = argv[i + 1].partition(":=")
+            if k in (key, f"{node_name}:{key}"):
+                value = yaml.safe_load(v)
+    return value

@@ -116,9 +116,23 @@ class StopFlag:
         return self.event.is_set()
 
 
+def make_executor(kind: str | None = None):
+    """The EventsExecutor (2.5-4x less CPU than the single-threaded one, measured), unless ``kind``
+    or MLS_EXECUTOR is "single" (SingleThreadedExecutor; needed for subscription callbacks that take
+    the message info, which the EventsExecutor of rclpy 7.1 cannot call). Never the multi-threaded
+    one (it went into a busy loop under load). Both run in the flag loop of :func:`run_node`."""
+    import os
+
+    if (kind or os.environ.get("MLS_EXECUTOR", "events")) == "single":
+        return SingleThreadedExecutor()
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor()
+
+
 def run_node(factory: Callable[[], Node], argv: list[str] | None = None, *,
              spin_timeout_s: float = 0.05, on_tick: Callable[[Node], None] | None = None,
-             check_params: tuple[str, list] | None = None) -> int:
+             check_params: tuple[str, list] | None = None, executor: str | None = None) -> int:
     """Run one node until SIGINT/SIGTERM, then shut down cleanly. Returns the exit code.
 
     ``check_params`` = (node name, Param list): --params-file sections for that node are checked
@@ -137,7 +151,7 @@ def run_node(factory: Callable[[], Node], argv: list[str] | None = None, *,
     stop = StopFlag().install()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
-    ex = SingleThreadedExecutor()
+    ex = make_executor(executor)
     code = 0
     try:
         try:

@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 from mls import contract
 from mls import messages as M
 from mls.bags import serialize
-from mls_sim.cdr import CdrTemplate
+from mls.cdr import CdrTemplate
 from mls_sim.sensors import dipole_field, earth_field_enu, heading_angles
 from mls_sim.simulate import sensor_streams
 
