@@ -17,7 +17,9 @@ assignment, adjustment, VCE and report:
    attitude covariance δθ (n-frame rotation vector) is carried to roll/pitch/yaw through the
    Jacobian of the Euler angles; only the diagonal is used. Floors ``pose_sigma_floor`` keep a
    near-perfect (simulated) trajectory from dominating the weights. With truth poses the σ are the
-   ``truth_pose_sigma`` values.
+   ``truth_pose_sigma`` values, or with ``pose_noise`` = (σxyz, σφθ, σψ) a station pose error is
+   drawn per station and group (the survey simulator's pose errors, e.g. the paper's Table 1) and
+   those σ are the a-priori σ.
 4. **Returns**: every ``/scan`` whose stamp lies in the window: (scan index, step, range [m],
    step angle a = angle_min + step·angle_increment [rad]); NaN / out-of-limits ranges are dropped.
 
@@ -98,6 +100,8 @@ class BagOptions:
     laser_a: float = np.radians(0.01)
     pose_sigma_floor: tuple = (0.001, np.radians(0.005), np.radians(0.005))    # xyz, roll/pitch, yaw
     truth_pose_sigma: tuple = (0.001, np.radians(0.005), np.radians(0.01))
+    pose_noise: tuple | None = None     # (σxyz [m], σφθ [rad], σψ [rad]): drawn per station onto truth poses
+    seed: int = 1
     tie_yaw: bool = False
     assignment: dict = field(default_factory=lambda: {"distance_m": 0.10, "margin_m": 0.03,
                                                       "robust_k": 3.0, "min_scans": 1})
@@ -283,6 +287,7 @@ def bag_survey(bags: list[str | Path], planes_path: str | Path, *, windows_path:
     given = load_windows(windows_path, bags) if windows_path else None
     stations: list[StationReturns] = []
     infos: list[StationInfo] = []
+    rng = np.random.default_rng(opt.seed)
     for ib, bp in enumerate(bags):
         with open_bag(bp) as bag:
             t_start = bag.start_ns
@@ -306,6 +311,11 @@ def bag_survey(bags: list[str | Path], planes_path: str | Path, *, windows_path:
                 raise BagSurveyError(f"{bp}: station {name} ({(a - t_start) * 1e-9:.1f}-{(e - t_start) * 1e-9:.1f} s): "
                                      f"no {contract.SCAN.name} in the window")
             xyz, rpy, sx, sr, nep = pose
+            if opt.truth_poses and opt.pose_noise is not None:
+                sxyz, srp, syaw = opt.pose_noise
+                sx, sr = np.full(3, sxyz), np.array([srp, srp, syaw])
+                xyz = xyz + rng.normal(0, 1, 3) * sx
+                rpy = rpy + rng.normal(0, 1, 3) * sr
             stations.append(StationReturns(name, sc[0], sc[1], sc[2], xyz, rpy, None, sc[3], sx, sr))
             infos.append(StationInfo(name, bp.name, (a - t_start) * 1e-9, (e - t_start) * 1e-9, nsc, nep))
     if not stations:

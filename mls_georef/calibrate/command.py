@@ -87,6 +87,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="initial calibration (default: the first bag's mls.calibration metadata)")
     b.add_argument("--truth-poses", action="store_true",
                    help="station poses from /truth/odometry instead of the fusion (simulations, debugging)")
+    b.add_argument("--pose-noise", type=float, nargs=3, default=None, metavar=("XYZ_M", "RP_DEG", "YAW_DEG"),
+                   help="with --truth-poses: draw a pose error per station with these σ (the survey "
+                        "simulator's station-pose errors, e.g. the paper's 0.0105 0.16 0.32); --seed")
+    b.add_argument("--seed", type=int, default=1, help="seed of --pose-noise")
     b.add_argument("--min-still-s", type=float, default=4.0, help="shortest station window [s] (default 4)")
     b.add_argument("--trim-s", type=float, default=0.5, help="cut from both ends of a found window [s] (default 0.5)")
     b.add_argument("--sigma-laser", type=float, nargs=2, default=[0.01, 0.01], metavar=("D_M", "A_DEG"),
@@ -253,6 +257,11 @@ def _run(args) -> int:
             raise CalibrateArgumentError("--min-still-s and --sigma-laser must be positive, --trim-s not negative")
         opt = BagOptions(truth_poses=args.truth_poses, min_still_s=args.min_still_s, trim_s=args.trim_s,
                          laser_d=args.sigma_laser[0], laser_a=np.radians(args.sigma_laser[1]), tie_yaw=args.tie_yaw)
+        if args.pose_noise is not None:
+            if not args.truth_poses or min(args.pose_noise) <= 0:
+                raise CalibrateArgumentError("--pose-noise needs --truth-poses and three positive σ")
+            opt.pose_noise = (args.pose_noise[0], np.radians(args.pose_noise[1]), np.radians(args.pose_noise[2]))
+            opt.seed = args.seed
         if min(args.assign) < 0:
             raise CalibrateArgumentError("--assign: distance and margin must not be negative")
         opt.assignment.update(distance_m=args.assign[0], margin_m=args.assign[1])

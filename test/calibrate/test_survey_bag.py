@@ -188,3 +188,19 @@ def test_station_walk_stands_at_the_given_poses():
     assert abs(m.duration_s - t0) < 1e-9
     moving = m.kinematics(np.linspace(0, t0, 4000))
     assert np.degrees(np.abs(moving.rpy_dot)).max() < 200       # turns of ~180 deg in 3 s, no jumps
+
+
+@pytest.mark.slow
+def test_paper_pose_errors_give_the_papers_precision(survey_bag, tmp_path):
+    """Station-pose errors drawn per station with the paper's Table 1 σ (σxyz 10.5 mm, σφθ 0.16°,
+    σψ 0.32°) onto the true poses: the pose errors dominate, the estimate stays within 3σ of the
+    truth and σ lands at the paper's level (lever arms ≤ 4.5 mm, boresight ≤ 0.12°)."""
+    d, truth, _ = survey_bag
+    args = _parse(["run", d / "bag", "--planes", d / "tls" / "planes.yaml", "-o", tmp_path / "out",
+                   "--truth-poses", "--pose-noise", 0.0105, 0.16, 0.32, "--tie-yaw", "--seed", 5])
+    assert command.run(args) == 0
+    cal = load_calibration(tmp_path / "out" / "calibration.yaml")
+    z = (_vec(cal) - _vec(truth)) / np.concatenate([cal.sigma_lever_m, np.radians(cal.sigma_boresight_deg)])
+    assert np.all(np.abs(z) < 3), z
+    assert np.all(cal.sigma_lever_m <= 0.0045) and np.all(cal.sigma_boresight_deg <= 0.12)
+    assert np.all(cal.sigma_lever_m >= 0.0015) and np.all(cal.sigma_boresight_deg >= 0.02)   # pose-limited
