@@ -92,6 +92,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "simulator's station-pose errors, e.g. the paper's 0.0105 0.16 0.32); --seed")
     b.add_argument("--seed", type=int, default=1, help="seed of --pose-noise")
     b.add_argument("--min-still-s", type=float, default=4.0, help="shortest station window [s] (default 4)")
+    b.add_argument("--still", type=float, nargs=2, default=[0.01, 0.3], metavar=("SPEED_MPS", "RATE_DPS"),
+                   help="standing still: speed [m/s] and attitude rate [deg/s] below these, after a 1 s "
+                        "moving average (default 0.01 0.3)")
     b.add_argument("--trim-s", type=float, default=0.5, help="cut from both ends of a found window [s] (default 0.5)")
     b.add_argument("--sigma-laser", type=float, nargs=2, default=[0.01, 0.01], metavar=("D_M", "A_DEG"),
                    help="a-priori σ of one raw return: range [m], angle [deg] (default 0.01 0.01)")
@@ -253,9 +256,11 @@ def _run(args) -> int:
         from mls_georef.calibrate.bags import BagOptions, bag_survey
         if args.planes is None:
             raise CalibrateArgumentError(f"{inputs[0]}: bag input needs --planes PLANES.yaml (the reference planes)")
-        if args.min_still_s <= 0 or args.trim_s < 0 or min(args.sigma_laser) <= 0:
-            raise CalibrateArgumentError("--min-still-s and --sigma-laser must be positive, --trim-s not negative")
+        if args.min_still_s <= 0 or args.trim_s < 0 or min(args.sigma_laser) <= 0 or min(args.still) <= 0:
+            raise CalibrateArgumentError("--min-still-s, --still and --sigma-laser must be positive, "
+                                         "--trim-s not negative")
         opt = BagOptions(truth_poses=args.truth_poses, min_still_s=args.min_still_s, trim_s=args.trim_s,
+                         max_speed_mps=args.still[0], max_rate_dps=args.still[1],
                          laser_d=args.sigma_laser[0], laser_a=np.radians(args.sigma_laser[1]), tie_yaw=args.tie_yaw)
         if args.pose_noise is not None:
             if not args.truth_poses or min(args.pose_noise) <= 0:

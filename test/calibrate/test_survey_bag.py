@@ -113,6 +113,13 @@ def test_bag_input_errors_are_named(survey_bag, tmp_path):
     with pytest.raises(BagSurveyError, match="bag 'other'"):
         command.run(_parse(["run", d / "bag", "--planes", d / "tls" / "planes.yaml", "--stations", win,
                             "-o", tmp_path / "o", "--truth-poses"]))
+    with pytest.raises(command.CalibrateArgumentError, match="--pose-noise needs --truth-poses"):
+        command.run(_parse(["run", d / "bag", "--planes", d / "tls" / "planes.yaml", "-o", tmp_path / "o",
+                            "--pose-noise", 0.01, 0.1, 0.2]))
+    # a walk that never stands still long enough has no station
+    with pytest.raises(BagSurveyError, match="no static station found"):
+        command.run(_parse(["run", d / "bag", "--planes", d / "tls" / "planes.yaml", "-o", tmp_path / "o",
+                            "--truth-poses", "--min-still-s", 500]))
 
 
 def test_simulated_tls_points_lie_on_the_scene_targets(survey_bag):
