@@ -423,8 +423,15 @@ class HokuyoEmulator:
 
     def __init__(self, host: str = "127.0.0.1", port: int = 10940, timing: RotationTiming | None = None,
                  source: ScanSource = synthetic_room, faults: Faults | None = None,
-                 clock: Callable[[], int] = time.time_ns) -> None:
+                 clock: Callable[[], int] = time.time_ns, has_scan: Callable[[int], bool] | None = None,
+                 max_behind_s: float | None = None) -> None:
         self.host = host
+        #: a stream more than this late (the emulator was starved) skips to the current rotation;
+        #: None = 5 rotations. A bag player sets it high: late scans are sent, not lost.
+        self.max_behind_s = max_behind_s
+        #: rotations for which ``has_scan(k)`` is False are not streamed (a recording has no scan
+        #: there: before or after a bag); None = every rotation has one
+        self.has_scan = has_scan
         self.port = port
         self.timing = timing or RotationTiming()
         self.source = source
@@ -556,13 +563,17 @@ class HokuyoEmulator:
             if due > now:
                 time.sleep(min((due - now) / 1e9, 0.01))
                 continue
-            if now - due > 5 * self.timing.period_ps // 1000:   # fell behind: skip to current rotation
+            behind = 5 * self.timing.period_ps // 1000 if self.max_behind_s is None else self.max_behind_s * 1e9
+            if now - due > behind:   # fell behind: skip to current rotation
                 with self._wlock:
                     if self.device.stream is not None:
                         self.device.stream.next_k = self.timing.rotation_at(now) - 1
                 continue
             with self._wlock:
                 if self.device.stream is None or self.device.stream.next_k != k:
+                    continue
+                if self.has_scan is not None and not self.has_scan(k):
+                    self.device.stream.next_k += self.device.stream.skip + 1
                     continue
                 data, drop = self.device.scan_response()
                 self.sent.append((k, self.timing.scan_timer_ms(k)))

@@ -262,8 +262,13 @@ class BagBridge:
         o = np.lexsort((kind, t))
         self.ev_t, self.ev_kind, self.ev_idx = t[o], kind[o], idx[o]
         self.pos = 0
-        dts = np.diff(play.imu_t) * 1e-9
+        # the interval each IMU sample is the mean over: the bag's stamp spacing (the simulator's
+        # is constant, 1/rate of the bridge clock; its ns-rounded stamps would put 2e-7 of noise
+        # on each delta word, so a spacing that is constant to 10 ns is taken as its mean)
         nominal = 1.0 / imu_rate_hz
+        dts = np.diff(play.imu_t).astype(float) * 1e-9
+        if len(dts) and np.all(np.abs(dts - dts.mean()) < 1e-8):
+            dts = np.full(len(dts), dts.mean())
         self.imu_dt = np.concatenate([[dts[0] if len(dts) else nominal], dts])
         self.imu_dt = np.where((self.imu_dt > 0.5 * nominal) & (self.imu_dt < 1.5 * nominal), self.imu_dt, nominal)
         self.imu_seq = 0
@@ -359,6 +364,10 @@ class BagScanSource:
         self.zero = np.zeros(STEPS, np.int64)
         self.missing = 0
         self.served = 0
+
+    def has_scan(self, k: int) -> bool:
+        """Does the bag hold a scan of rotation ``k``? (Rotations outside it are not streamed.)"""
+        return int(k) in self.by_k
 
     def __call__(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         i = self.by_k.get(int(k))
@@ -493,7 +502,7 @@ class Rig:
         self.bridge_port = PtyPort("bridge", self.opt.bridge_link)
         self.gnss_port = PtyPort("gnss", self.opt.gnss_link)
         self.hokuyo = HokuyoEmulator(self.opt.hokuyo_host, self.opt.hokuyo_port, self.timing, self.source,
-                                     clock=self.clock.now)
+                                     clock=self.clock.now, has_scan=self.source.has_scan, max_behind_s=2.0)
         try:
             self.hokuyo.start()
         except MlsError as exc:
