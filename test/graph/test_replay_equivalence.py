@@ -58,7 +58,8 @@ def test_replayed_bag_gives_the_offline_forward_poses_and_clouds(sim_bag, tmp_pa
                      "-p", f"system_config:={sysf}"], env, log)
     georef = _start(["-m", "mls_georef.node", "--ros-args", "-p", "reliable:=true", "-p", f"system_config:={sysf}",
                      "-p", f"calibration_file:={calf}"], env, log)
-    rec = _start(["-m", "mls", "record", "-o", str(tmp_path / "live"), "/odometry", "/points", "--min-free-mb", "1",
+    rec = _start(["-m", "mls", "record", "-o", str(tmp_path / "live"), "/odometry", "/points", "/tf", "/tf_static",
+                  "/diagnostics", "--min-free-mb", "1",
                   "--config", str(sysf), "--calibration", str(calf)], env, log)
     try:
         time.sleep(2.0)
@@ -77,6 +78,11 @@ def test_replayed_bag_gives_the_offline_forward_poses_and_clouds(sim_bag, tmp_pa
     with open_bag(tmp_path / "live") as live:
         odom = {M.stamp_ns(m): m for _, _, m in live.messages(topics=["/odometry"])}
         clouds = {M.stamp_ns(m): M.cloud_to_array(m) for _, _, m in live.messages(topics=["/points"])}
+        tf = [t for _, _, m in live.messages(topics=["/tf"]) for t in m.transforms]
+        static = {t.child_frame_id: t for _, _, m in live.messages(topics=["/tf_static"]) for t in m.transforms}
+        diag = {st.name for _, _, m in live.messages(topics=["/diagnostics"]) for st in m.status}
+    _check_tf(tf, static, odom, calf, sysf)
+    assert any(n.startswith("fusion") for n in diag) and any(n.startswith("georef") for n in diag), diag
     with open_bag(sim_bag / "bag") as bag:
         system = parse_system(bag.custom_data[contract.META_SYSTEM])
         fwd = run_bag(bag, system, forward_only=True, progress=False).trajectory
@@ -105,3 +111,30 @@ def test_replayed_bag_gives_the_offline_forward_poses_and_clouds(sim_bag, tmp_pa
         assert np.all(np.abs(got - ref) <= step), f"scan {t}: clouds differ by more than one float32 step"
         checked += 1
     assert checked == len(clouds)
+
+
+def _check_tf(tf, static, odom, calf, sysf):
+    """/tf carries odom -> base_link equal to /odometry; /tf_static the static tree of the contract."""
+    from scipy.spatial.transform import Rotation
+
+    from mls.config import load_system
+    from mls_georef.calibration import load_calibration
+
+    assert {t.header.frame_id for t in tf} == {"odom"} and {t.child_frame_id for t in tf} == {"base_link"}
+    for t in tf[:: max(1, len(tf) // 50)]:
+        o = odom[M.stamp_ns(t.header)].pose.pose
+        assert (t.transform.translation.x, t.transform.translation.y) == (o.position.x, o.position.y)
+    assert set(static) == {"odom", "laser", "gnss", "map"}
+    assert static["odom"].header.frame_id == "map" and static["odom"].transform.rotation.w == 1.0
+    cal = load_calibration(calf)
+    lt = static["laser"].transform
+    np.testing.assert_allclose([lt.translation.x, lt.translation.y, lt.translation.z], cal.lever_arm_m, atol=1e-12)
+    q = [lt.rotation.x, lt.rotation.y, lt.rotation.z, lt.rotation.w]
+    np.testing.assert_allclose(Rotation.from_quat(q).as_matrix(), cal.R_sb, atol=1e-12)
+    gt = static["gnss"].transform.translation
+    np.testing.assert_allclose([gt.x, gt.y, gt.z], load_system(sysf)["gnss"]["antenna_lever_arm_m"], atol=1e-12)
+    origin = load_system(sysf).map_origin
+    et = static["map"]
+    assert et.header.frame_id == "earth"
+    np.testing.assert_allclose([et.transform.translation.x, et.transform.translation.y, et.transform.translation.z],
+                               origin.ecef, atol=1e-6)
