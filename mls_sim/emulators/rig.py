@@ -18,7 +18,9 @@ fixed when the rig starts (rate 1 = real time; the drivers' host-time heuristics
   --drift-ppm off (default 20), so the driver's clock model has to work.
 - hokuyo: rotations timed by the bag's SCS edges; each served scan is the bag's /scan of that
   edge (metres -> mm, NaN -> 0 = no echo), with the 24-bit timer latched at its edge, sent
-  0.3 ms after its last step is measured. One client at a time; clients may come and go.
+  0.3 ms after its last step is measured (rotations outside the bag are not streamed; a starved
+  emulator sends late scans rather than skipping them). One client at a time; clients may come
+  and go (each new session starts streaming at the current rotation).
 - gnss: each /gnss/fix (and /gnss/baseline) epoch of the bag, written at its bag RECEIVE time,
   epochs = the header stamps (exact to the format's resolution).
 
@@ -355,8 +357,9 @@ class BagRotationTiming(RotationTiming):
 
 
 class BagScanSource:
-    """Rotation counter -> (ranges mm, intensities) of the bag's scan of that rotation; rotations
-    the bag has no scan of are served as all "no echo" (0) and counted in ``missing``."""
+    """Rotation counter -> (ranges mm, intensities) of the bag's scan of that rotation. The rig's
+    Hokuyo does not stream rotations without a scan (:meth:`has_scan`); a single-scan request
+    (GD/GE) of one gets all "no echo" (0), counted in ``missing``."""
 
     def __init__(self, play: BagPlay) -> None:
         self.play = play
