@@ -72,15 +72,18 @@ def split_passes(point_t_ns: np.ndarray, traj_t_ns: np.ndarray, traj_xy: np.ndar
     """Split the points of an out-and-back walk into the two passes, by time.
 
     point_t_ns (N,) time of each point; traj_t_ns (M,) and traj_xy (M, 2) the trajectory's times [ns]
-    and horizontal positions [m] (map). The turn is the trajectory point farthest from the start;
+    and horizontal positions [m] (map). The turn is the middle of the time the trajectory spends
+    within 5 cm of its farthest point from the start;
     the speed is the horizontal speed averaged over ``smooth_s`` (the gait's sway is faster)."""
     t = np.asarray(traj_t_ns, np.int64)
     xy = np.asarray(traj_xy, float)[:, :2]
     if len(t) < 3 or len(t) != len(xy):
         raise PredictError(f"split_passes: a trajectory of at least 3 poses expected, got {len(t)} times "
                            f"and {len(xy)} positions")
-    k_turn = int(np.argmax(np.linalg.norm(xy - xy[0], axis=1)))
-    if k_turn in (0, len(t) - 1):
+    dist = np.linalg.norm(xy - xy[0], axis=1)
+    far = np.flatnonzero(dist >= dist.max() - 0.05)        # the turning spot (standing, turning on it)
+    k_turn = int(far[len(far) // 2])
+    if k_turn in (0, len(t) - 1) or dist[-1] > dist.max() - 0.05:
         raise PredictError("split_passes: the trajectory does not come back (its farthest point is an end)")
     ts = (t - t[0]) / 1e9
     dt = float(np.median(np.diff(ts)))

@@ -17,9 +17,10 @@ reference and the points share (``map`` for mls products), positive on the refer
     equal quality var(d) = 2 σ² and σ = RMS / √2 holds. (Taking q as the nearest in 3-D would
     select, on clouds as dense as the noise, the reference points displaced towards p and shrink
     the RMS; a plane through few points of one scan line is ill-determined, hence the larger
-    default k of 48 for this method, and pairs whose neighbours spread less than
-    ``min_spread_m`` (default 2 cm) across their main line get no reference: there the normal
-    rotates freely about the scan line and (p - q)·δn, not the noise, dominates d.)
+    default k of 48 for this method, and pairs whose neighbours lie along a line (RMS spread
+    across it below ``min_aspect`` = 0.3 of the spread along it, or below ``min_spread_m`` = 1 cm)
+    get no reference: there the normal rotates about the scan lines and (p - q)·δn, not the
+    noise, dominates d; on the simulated walk such pairs carried 1-2 cm of it.)
 
   Points with fewer than ``min_neighbours`` reference points within ``radius_m`` get NaN (no
   reference: non-overlap). Normal orientation of a cloud is not given by the data: with
@@ -89,8 +90,9 @@ class MeshReference:
 def fit_planes(ref_local: np.ndarray, idx: np.ndarray, valid: np.ndarray, spread: bool = False):
     """Least-squares planes through ref points ``idx`` (n, k) where ``valid``: centroid (n, 3),
     unit normal (n, 3), rms of the residuals (n,) m; with ``spread`` also the RMS spread of the
-    points along the plane's narrower in-plane axis (n,) m (sqrt of the middle eigenvalue: near
-    zero when the points lie on one scan line and the normal is ill-determined)."""
+    points along the plane's narrower and wider in-plane axes (n,) m (square roots of the middle
+    and largest eigenvalues: a narrow/wide ratio near zero means the points lie along one or two
+    scan lines and the normal is ill-determined about them)."""
     w = valid.astype(np.float64)
     cnt = np.maximum(w.sum(axis=1), 1.0)
     nb = ref_local[idx]                                              # (n, k, 3)
@@ -99,7 +101,8 @@ def fit_planes(ref_local: np.ndarray, idx: np.ndarray, valid: np.ndarray, spread
     cov = np.einsum("nki,nkj->nij", q, q) / cnt[:, None, None]
     evals, evecs = np.linalg.eigh(cov)
     if spread:
-        return m, evecs[:, :, 0], np.sqrt(np.maximum(evals[:, 0], 0.0)), np.sqrt(np.maximum(evals[:, 1], 0.0))
+        return (m, evecs[:, :, 0], np.sqrt(np.maximum(evals[:, 0], 0.0)), np.sqrt(np.maximum(evals[:, 1], 0.0)),
+                np.sqrt(np.maximum(evals[:, 2], 0.0)))
     return m, evecs[:, :, 0], np.sqrt(np.maximum(evals[:, 0], 0.0))
 
 
@@ -110,7 +113,7 @@ class CloudReference:
 
     def __init__(self, xyz: np.ndarray, method: str = "plane", k: int | None = None, radius_m: float = 0.5,
                  min_neighbours: int = 5, viewpoint: np.ndarray | None = None, source: str = "",
-                 min_spread_m: float | None = None) -> None:
+                 min_spread_m: float | None = None, min_aspect: float | None = None) -> None:
         if method not in ("plane", "nearest"):
             raise EvalInputError(f"reference cloud method must be 'plane' or 'nearest', not {method!r}")
         xyz = np.asarray(xyz, np.float64)
@@ -122,8 +125,10 @@ class CloudReference:
         if k is None:
             k = 48 if method == "nearest" else 12
         if min_spread_m is None:
-            min_spread_m = 0.02 if method == "nearest" else 0.0
-        self.min_spread = float(min_spread_m)
+            min_spread_m = 0.01 if method == "nearest" else 0.0
+        if min_aspect is None:
+            min_aspect = 0.3 if method == "nearest" else 0.0
+        self.min_spread, self.min_aspect = float(min_spread_m), float(min_aspect)
         self.method, self.k, self.radius, self.min_nb = method, int(min(k, len(xyz))), float(radius_m), int(min_neighbours)
         self.source = source
         c = self.ref.mean(axis=0)
@@ -138,6 +143,7 @@ class CloudReference:
         return {"kind": "cloud", "source": self.source, "points": int(len(self.ref)), "method": self.method,
                 "how": how, "k": self.k, "radius_m": self.radius, "min_neighbours": self.min_nb,
                 "min_spread_m": self.min_spread if self.method == "nearest" else None,
+                "min_aspect": self.min_aspect if self.method == "nearest" else None,
                 "normal_orientation": ("towards the viewpoint" if self.view is not None else
                                        "away from the reference centroid lowered by half its horizontal extent"),
                 "local_offset_m": self.offset.tolist()}
@@ -175,8 +181,9 @@ class CloudReference:
                 dist, idx = dist.reshape(len(pc), -1), idx.reshape(len(pc), -1)
                 valid = np.isfinite(dist)
                 idx = np.where(valid, idx, 0)
-                m, n, frms, spread = fit_planes(self.ref, idx, valid, spread=True)
-                good = (valid.sum(axis=1) >= self.min_nb) & (spread >= self.min_spread)
+                m, n, frms, narrow, wide = fit_planes(self.ref, idx, valid, spread=True)
+                good = ((valid.sum(axis=1) >= self.min_nb) & (narrow >= self.min_spread)
+                        & (narrow >= self.min_aspect * wide))
                 n = self._orient(m, n)
                 v = pc[:, None, :] - self.ref[idx]                                   # (n, k, 3)
                 dn = np.einsum("nkj,nj->nk", v, n)
