@@ -38,6 +38,7 @@ hokuyo:
     backoff_initial_s: 0.25             # first reconnect delay [s] (doubles per failure)
     backoff_max_s: 5.0                  # longest reconnect delay [s]
     poll_period_s: 0.01                 # publish timer period [s]
+    scs_wait_s: 0.1                     # longest wait of a scan for its /time/scs edge [s]
     scs_timeout_s: 1.0                  # no /time/scs this long -> host clock stamps [s]
 
 # --- GNSS receiver (NMEA / NovAtel / UBX): /gnss/fix /gnss/baseline /gnss/heading /gnss/raw

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import math
 import sys
+import time
+from collections import deque
 
 from mls import contract
 from mls.diagnostics import RateMeter
@@ -47,6 +49,8 @@ PARAMS = [
     Param("backoff_initial_s", 0.25, "first reconnect delay [s] (doubles per failure)", read_only=True),
     Param("backoff_max_s", 5.0, "longest reconnect delay [s]", read_only=True),
     Param("poll_period_s", 0.01, "period of the timer that publishes queued scans [s]", read_only=True),
+    Param("scs_wait_s", 0.1, "longest a scan waits for its /time/scs edge before it is stamped from the "
+          "earlier edges [s]", read_only=True),
     Param("scs_timeout_s", 1.0, "without a /time/scs edge for this long, stamp from the host clock [s]",
           read_only=True),
 ]
@@ -77,6 +81,9 @@ class HokuyoNode(MlsNode):
         self.scs_sub = subscribe(self, contract.TIME_SCS, self._on_scs, reliable=bool(p["reliable_subscriptions"]))
         self.rate = RateMeter(contract.SCAN.rate_hz)
         self.scs_bad = 0
+        self.pending: deque = deque()
+        self.scs_wait_ns = int(float(p["scs_wait_s"]) * 1e9)
+        self.held = 0
         self.reader = DeviceReader(f"hokuyo {self.client.address}", self._open, self.client.read_scan,
                                    self.client.close, (DeviceGone, HokuyoError, OSError),
                                    backoff_initial_s=self.params.backoff_initial_s,
@@ -104,9 +111,24 @@ class HokuyoNode(MlsNode):
             return
         t_ref = int(msg.time_ref.sec) * 1_000_000_000 + int(msg.time_ref.nanosec)
         self.stamper.add_scs(t_ref, rotation, stamp_ns(msg))
+        if self.pending:
+            self._publish_pending()
 
     def _drain(self) -> None:
-        for _session, raw in self.reader.drain():
+        self.pending.extend(raw for _session, raw in self.reader.drain())
+        self._publish_pending()
+
+    def _publish_pending(self) -> None:
+        """Stamp and publish queued scans in order; a scan whose SCS edge is still on its way
+        (the bridge node lags) waits for it up to ``scs_wait_s``."""
+        now = time.time_ns()
+        while self.pending:
+            raw = self.pending[0]
+            if now - raw.host_rx_ns < self.scs_wait_ns and self.stamper.waiting_for_edge(raw):
+                return
+            self.pending.popleft()
+            if now - raw.host_rx_ns >= self.scs_wait_ns and self.stamper.waiting_for_edge(raw):
+                self.held += 1
             t_ns, _mode = self.stamper.stamp(raw)
             self.scan_pub.publish(build_scan(raw, t_ns, self.params, self.stamper.period_s, self.client.dmin_mm))
             self.rate.tick(t_ns)
@@ -120,7 +142,7 @@ class HokuyoNode(MlsNode):
             message = f"streaming from {self.client.address}" if self.rate.count else message + ", no scan yet"
         mode = self.stamper.mode
         s_values = {"device": self.client.address, **self.stamper.diagnostics(),
-                    "scs_messages_bad": str(self.scs_bad)}
+                    "scs_messages_bad": str(self.scs_bad), "scs_wait_expired": str(self.held)}
         if mode == MODE_SCS:
             s_level, s_msg = DIAG_OK, "stamp mode scs (GPS time base from the SCS edges)"
         elif mode == MODE_HOST_TIMER:

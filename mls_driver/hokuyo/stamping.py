@@ -160,6 +160,15 @@ class ScanStamper:
             self._reset_fit()
         return None, ""
 
+    def waiting_for_edge(self, raw: RawScan) -> bool:
+        """True while SCS is alive and the timer fit puts this scan's edge after the newest edge
+        received (its /time/scs message is still on the way): a caller may hold the scan briefly
+        so that it is paired with its own edge instead of an extrapolated one."""
+        if self._session != raw.session or not self.edges or not self._scs_alive(raw.host_rx_ns):
+            return False
+        pred = self._fit_predict(raw.timer_ms)
+        return pred is not None and pred > self.edges[-1].time_ns + self.period_s * 1e9 / 3
+
     # ---------------------------------------------------------------- stamping
     def stamp(self, raw: RawScan) -> tuple[int, str]:
         """(header stamp ns, mode) of a scan: the time of its first step."""

@@ -98,7 +98,7 @@ def diag_statuses(bag_messages, name: str, device: str | None = None):
     must not be taken for ours)."""
     out = []
     for topic, t, m in bag_messages:
-        if topic != "/diagnostics":
+        if not topic.endswith("/diagnostics"):
             continue
         for s in m.status:
             values = {kv.key: kv.value for kv in s.values}
@@ -114,8 +114,30 @@ def assert_clean_exit(pr: Proc, rc: int) -> None:
         assert bad not in err, f"{pr.name} stderr:\n{err[-3000:]}"
 
 
+def isolate(topics: list[str]) -> tuple[str, list[str]]:
+    """(prefix, rcl remap arguments) moving every topic to ``/t<pid>_<n>/...``: someone else running
+    the suite at the same time gets the same ROS_DOMAIN_ID, and his nodes publish the same topics."""
+    isolate.n = getattr(isolate, "n", 0) + 1
+    prefix = f"/t{os.getpid()}_{isolate.n}"
+    args = []
+    for t in topics:
+        args += ["-r", f"{t}:={prefix}{t}"]
+    return prefix, args
+
+
+def by_topic(bag_messages, prefix: str, topics: list[str]) -> dict:
+    """{contract topic: [(receive ns, msg), ...]} of a bag recorded under ``prefix``."""
+    out = {t: [] for t in topics}
+    for topic, t, m in bag_messages:
+        if topic.startswith(prefix) and topic[len(prefix):] in out:
+            out[topic[len(prefix):]].append((t, m))
+    return out
+
+
 class Kit:
     ros_env = staticmethod(ros_env)
+    isolate = staticmethod(isolate)
+    by_topic = staticmethod(by_topic)
     recorder = staticmethod(recorder)
     diag_statuses = staticmethod(diag_statuses)
     assert_clean_exit = staticmethod(assert_clean_exit)

@@ -38,16 +38,19 @@ def test_bridge_and_hokuyo_nodes_publish_survive_the_device_vanishing_and_stop_c
     params = tmp_path / "nodes.yaml"
     params.write_text(f"hokuyo:\n  ros__parameters:\n    ip_address: 127.0.0.1\n    ip_port: {port}\n"
                       f"    backoff_max_s: 1.0\n    frame_id: laser\n")
-    rec = kit.recorder(procs, tmp_path / "bag", TOPICS, env)
+    prefix, remap = kit.isolate(TOPICS)
+    rec = kit.recorder(procs, tmp_path / "bag", [prefix + t for t in TOPICS], env)
     emu = _emulator(procs, env, link, port, "emulator1")
     t_start = time.time_ns()
-    bridge = procs("bridge_node", "-m", "mls_driver.bridge.node", "--ros-args", "-p", f"port:={link}",
+    bridge = procs("bridge_node", "-m", "mls_driver.bridge.node", "--ros-args", *remap, "-p", f"port:={link}",
                    "-p", "backoff_max_s:=1.0", env=env)
-    hokuyo = procs("hokuyo_node", "-m", "mls_driver.hokuyo.node", "--ros-args", "--params-file", str(params),
+    hokuyo = procs("hokuyo_node", "-m", "mls_driver.hokuyo.node", "--ros-args", *remap, "--params-file", str(params),
                    env=env)
     assert bridge.wait_output("bridge on", 30) and hokuyo.wait_output("hokuyo 127.0.0.1", 30)
     time.sleep(6.0)                             # two PPS to lock the clock model, then SCS stamping
     emu.kill()                                  # both devices vanish: pty closed, TCP reset
+    link.unlink(missing_ok=True)                    # as udev removes an unplugged tty (else the stale
+                                                    # link may reach a recycled /dev/pts/N of another test)
     t_kill = time.time_ns()
     time.sleep(3.5)
     assert bridge.alive() and hokuyo.alive()
@@ -66,8 +69,8 @@ def test_bridge_and_hokuyo_nodes_publish_survive_the_device_vanishing_and_stop_c
     with bags.open_bag(tmp_path / "bag") as bag:
         msgs = list(bag.messages())
         assert bag.damage is None
-        types = {name: info.msgtype for name, info in bag.topics.items()}
-    by = {tp: [(t, m) for topic, t, m in msgs if topic == tp] for tp in TOPICS}
+        types = {name[len(prefix):]: info.msgtype for name, info in bag.topics.items()}
+    by = kit.by_topic(msgs, prefix, TOPICS)
     for tp in TOPICS[:-1]:
         assert by[tp], f"nothing on {tp}"
         assert types[tp] == contract.BY_NAME[tp].msgtype
@@ -82,18 +85,21 @@ def test_bridge_and_hokuyo_nodes_publish_survive_the_device_vanishing_and_stop_c
     r = np.asarray(s0.ranges)
     assert np.isfinite(r).mean() > 0.5 and np.nanmin(r) >= s0.range_min and np.nanmax(r) <= s0.range_max
     # stamped from the SCS edges: stamp = time_ref of an edge + scs_phase (first step 0), to the ns
+    # when the edge came first, within 2 us when it was extrapolated from earlier edges (a loaded
+    # host delays /time/scs); host-clock stamps would be off by the link delay (~0.1-1 ms)
     edges = np.array(sorted(int(m.time_ref.sec) * 10**9 + int(m.time_ref.nanosec) for _, m in by["/time/scs"]))
 
     def paired(window):
         st = np.array([M.stamp_ns(m) for t, m in by["/scan"] if window[0] <= t <= window[1]])
         assert len(st) > 40, window
         i = np.clip(np.searchsorted(edges, st) - 1, 0, len(edges) - 1)
-        return np.mean(np.abs(st - edges[i] - SCS_PHASE_NS) <= 1), st
+        err = np.abs(st - edges[i] - SCS_PHASE_NS)
+        return np.mean(err <= 2_000), np.mean(err <= 1), st
 
-    ok1, st1 = paired((t_kill - 2_500_000_000, t_kill))
-    ok2, st2 = paired((t_back + 5_000_000_000, t_end))
+    ok1, exact1, st1 = paired((t_kill - 2_500_000_000, t_kill))
+    ok2, exact2, st2 = paired((t_back + 5_000_000_000, t_end))
     assert st1[0] > t_start
-    assert ok1 > 0.8 and ok2 > 0.8, (ok1, ok2)
+    assert ok1 > 0.9 and ok2 > 0.9 and exact1 + exact2 > 1.0, (ok1, ok2, exact1, exact2)
     d = np.diff(st1)
     assert np.median(d) == pytest.approx(25_000_000, rel=1e-3)
     assert [t for t, _ in by["/scan"] if t > t_back], "no /scan after the sensor came back"

@@ -30,8 +30,9 @@ def _emulator(procs, env, link, name):
 def test_gnss_node_publishes_epoch_stamped_solutions_and_survives_its_receiver_vanishing(tmp_path, procs, kit):
     env = kit.ros_env(11)
     link = tmp_path / "gnss0"
-    rec = kit.recorder(procs, tmp_path / "bag", TOPICS, env)
-    node = procs("gnss_node", "-m", "mls_driver.gnss.node", "--ros-args", "-p", f"port:={link}",
+    prefix, remap = kit.isolate(TOPICS)
+    rec = kit.recorder(procs, tmp_path / "bag", [prefix + t for t in TOPICS], env)
+    node = procs("gnss_node", "-m", "mls_driver.gnss.node", "--ros-args", *remap, "-p", f"port:={link}",
                  "-p", "backoff_max_s:=0.5", env=env)
     assert node.wait_output("GNSS receiver on", 30), node.text()
     time.sleep(2.5)                                 # no device yet: the node waits and says so
@@ -39,6 +40,8 @@ def test_gnss_node_publishes_epoch_stamped_solutions_and_survives_its_receiver_v
     t_up = time.time_ns()
     time.sleep(3.5)
     emu.kill()                                      # SIGKILL: the pty vanishes under the node
+    link.unlink(missing_ok=True)                    # as udev removes an unplugged tty (else the stale
+                                                    # link may reach a recycled /dev/pts/N of another test)
     t_kill = time.time_ns()
     time.sleep(2.5)
     assert node.alive()
@@ -54,8 +57,8 @@ def test_gnss_node_publishes_epoch_stamped_solutions_and_survives_its_receiver_v
     with bags.open_bag(tmp_path / "bag") as bag:
         assert bag.damage is None
         msgs = list(bag.messages())
-        types = {name: info.msgtype for name, info in bag.topics.items()}
-    by = {tp: [(t, m) for topic, t, m in msgs if topic == tp] for tp in TOPICS}
+        types = {name[len(prefix):]: info.msgtype for name, info in bag.topics.items()}
+    by = kit.by_topic(msgs, prefix, TOPICS)
     for tp in TOPICS:
         assert by[tp], f"nothing on {tp}"
         assert types[tp] == contract.BY_NAME[tp].msgtype
@@ -101,4 +104,5 @@ def test_gnss_node_publishes_epoch_stamped_solutions_and_survives_its_receiver_v
     sol = kit.diag_statuses(msgs, "gnss: solution", str(link))[-1]
     assert sol[1] == M.DIAG_OK and sol[3]["solution_type"] == "fixed" and sol[3]["baseline_solution_type"] == "fixed"
     assert sol[3]["leap_seconds_source"] == "NAV-TIMELS" and "leap_seconds_disagreement" not in sol[3]
-    assert int(sol[3]["positions"]) >= len(set(published)) and int(sol[3]["checksum_errors"]) == 0
+    assert int(sol[3]["positions"]) >= len(set(published))
+    assert int(sol[3]["checksum_errors"]) + int(sol[3]["truncated"]) <= 4   # frames cut by the two kills
