@@ -6,6 +6,7 @@ import sys
 import time
 
 import numpy as np
+
 import pytest
 
 from mls import bags, contract
@@ -92,3 +93,49 @@ def test_killed_recorder_leaves_a_bag_that_recover_restores(tmp_path):
         assert contract.META_SYSTEM in bag.custom_data  # from the sidecar written at start
     assert len(scans) >= 500  # every complete chunk
     assert scans == [float(i) for i in range(len(scans))]
+
+
+def test_recorder_splits_long_recordings_and_each_part_carries_the_metadata(tmp_path):
+    _source_bag(tmp_path / "src", n_scans=240)  # 6 s
+    env = _env(7)
+    rec = _mls("record", "-o", str(tmp_path / "rec"), "/scan", "/imu/data_raw", "--max-duration", "2",
+               "--min-free-mb", "1", env=env)
+    time.sleep(1.0)
+    rep = _mls("replay", str(tmp_path / "src"), "--wait-subscribers", "1", "--wait-timeout", "20", env=env)
+    assert rep.wait(timeout=60) == 0
+    time.sleep(1.0)
+    rec.send_signal(signal.SIGINT)
+    assert rec.wait(timeout=30) == 0
+    parts = sorted(tmp_path.glob("rec_*"))
+    assert len(parts) >= 3
+    scans = []
+    for part in parts:
+        with bags.open_bag(part) as bag:
+            assert bag.damage is None and contract.META_SYSTEM in bag.custom_data
+            scans += [float(m.ranges[0]) for _, _, m in bag.messages(topics=["/scan"])]
+    assert scans == [float(i) for i in range(240)]
+
+
+def test_recorder_stops_cleanly_when_the_disk_fills(tmp_path):
+    disk = tmp_path / "small"
+    disk.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16m", "tmpfs", str(disk)]).returncode:
+        pytest.skip("needs root to mount a 16 MB tmpfs as the full disk")
+    try:
+        _source_bag(tmp_path / "src", n_scans=3000)  # ~20 MB: more than the disk holds
+        env = _env(8)
+        rec = _mls("record", "-o", str(disk / "rec"), "/scan", "/imu/data_raw", "--min-free-mb", "8", env=env)
+        time.sleep(1.0)
+        rep = _mls("replay", str(tmp_path / "src"), "--rate", "4", "--wait-subscribers", "1", "--wait-timeout", "20",
+                   env=env)
+        out, err = rec.communicate(timeout=120)
+        rep.kill()
+        rep.wait()
+        assert rec.returncode == 1 and "nearly full" in out + err, out + err
+        assert "Traceback" not in err
+        with bags.open_bag(disk / "rec") as bag:   # closed cleanly: complete metadata, readable
+            assert bag.damage is None
+            scans = [float(m.ranges[0]) for _, _, m in bag.messages(topics=["/scan"])]
+        assert len(scans) > 100 and np.all(np.diff(scans) > 0)   # intact, in order (4x rate: drops allowed)
+    finally:
+        subprocess.run(["umount", "-l", str(disk)])
