@@ -125,7 +125,8 @@ def test_bridge_and_hokuyo_nodes_publish_survive_the_device_vanishing_and_stop_c
     for name, nick in (("hokuyo: device", f"127.0.0.1:{port}"), ("bridge: device", str(link))):
         st = kit.diag_statuses(msgs, name, nick)
         down = [s for s in st if t_kill + 1_500_000_000 < s[0] < t_relaunch]
-        assert down and all(s[1] == M.DIAG_ERROR and s[2].startswith("device not connected:") for s in down), (nick, down)
+        assert down, nick
+        assert all(s[1] == M.DIAG_ERROR and s[2].startswith("device not connected:") for s in down), (nick, down)
         up = [s for s in st if s[0] > t_back + 5_000_000_000]
         assert up and up[-1][1] == M.DIAG_OK and int(up[-1][3]["reconnects"]) >= 1, (nick, up[-1:])
     stamping = kit.diag_statuses(msgs, "hokuyo: stamping", f"127.0.0.1:{port}")
