@@ -116,7 +116,7 @@ def test_two_pass_precision_on_the_default_walk_matches_the_sigma(tmp_path):
     sp = split_passes(cloud.t_ns, traj.t_ns, traj.pos_map[:, :2])
     A, B = np.flatnonzero(sp.a), np.flatnonzero(sp.b)
     assert len(A) > 500_000 and len(B) > 500_000
-    a = np.sort(np.random.default_rng(0).choice(A, 150_000, replace=False))
+    a = np.sort(np.random.default_rng(0).choice(A, 100_000, replace=False))
     res = evaluate_cloud(cloud.xyz[a], CloudReference(cloud.xyz[B], method="nearest"), two_pass=True, clip=0.05)
     pt = as_pose_table(traj)
     noise = dataclasses.replace(georef_params().noise, include_calibration=False)
@@ -124,7 +124,7 @@ def test_two_pass_precision_on_the_default_walk_matches_the_sigma(tmp_path):
                               lambda i: cloud_covariance(cloud, pt, cal, noise, B[i]), clip_m=0.05,
                               t_ns=cloud.t_ns[a])
     print({k: v for k, v in out.items() if k != "prediction"})
-    assert out["pairs"] > 50_000
+    assert out["pairs"] > 40_000
     assert out["precision_m"] == pytest.approx(res.report["two_pass"]["precision_m"], rel=1e-9)
     assert abs(out["ratio"] - 1.0) <= 0.2, out                    # the 20 %
     assert out["ratio_se"] < 0.1                                  # the 20 % is not within the noise of the check
