@@ -14,7 +14,7 @@ import pytest
 from mls import bags, contract
 from mls import messages as M
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]   # ~15-30 s: real processes, a device killed and back
 
 SCS_PHASE_NS = 3_125_000          # config/system.yaml hokuyo.scs_phase_s, the emulator's default too
 TOPICS = ["/scan", "/imu/data_raw", "/imu/mag", "/time/pps", "/time/scs", "/diagnostics"]

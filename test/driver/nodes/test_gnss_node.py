@@ -14,7 +14,7 @@ from mls import bags, contract
 from mls import messages as M
 from mls_driver.gnss import GnssDecoder, PositionSolution
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]   # ~15-30 s: real processes, a device killed and back
 
 LAT, LON, H = 48.7733, 8.9121, 432.1
 TOPICS = ["/gnss/fix", "/gnss/baseline", "/gnss/heading", "/gnss/raw", "/diagnostics"]
