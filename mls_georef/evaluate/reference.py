@@ -160,6 +160,8 @@ class CloudReference:
         ref_idx = np.full(len(p), -1, np.int64) if self.method == "nearest" else None
         ref_n = np.full((len(p), 3), np.nan) if self.method == "nearest" else None
         ref_rms = np.full(len(p), np.nan) if self.method == "nearest" else None
+        if self.method == "nearest":
+            chunk = max(1, chunk // 4)          # (chunk, k=48, 3) temporaries: ~20 MB each
         for i0 in range(0, len(p), chunk):
             pc = p[i0:i0 + chunk]
             if self.method == "plane":
