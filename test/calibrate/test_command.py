@@ -9,7 +9,7 @@ from mls_georef.calibrate import command
 from mls_georef.calibrate.survey import SurveyError, find_static_windows, load_survey, write_survey
 from mls_georef.calibration import load_calibration
 
-from conftest import FIELDS
+from calibrate_helpers import FIELDS
 
 
 def _parse(argv):

@@ -5,7 +5,7 @@ import yaml
 from mls.schema import SchemaError
 from mls_georef.calibrate.field import FieldError, load_field, parse_field
 
-from conftest import FIELDS
+from calibrate_helpers import FIELDS
 
 
 def test_shipped_fields_load():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
-from conftest import ORIGIN, T0_NS, AnalyticMotion
+from georef_helpers import ORIGIN, T0_NS, AnalyticMotion
 from mls.earth import MapOrigin, geodetic_to_ecef, rot_enu_to_ecef
 from mls.trajectory import Trajectory, from_odometry_messages
 from mls_georef.calibration import Calibration

@@ -3,7 +3,9 @@ of the node, products, and a truncated bag."""
 import numpy as np
 import pytest
 
-from conftest import ORIGIN, T0_NS, AnalyticMotion, plane_distance, simulate_scans
+from mls.errors import MlsError
+
+from georef_helpers import ORIGIN, T0_NS, AnalyticMotion, plane_distance, simulate_scans
 from mls import contract
 from mls import messages as M
 from mls.bags import BagWriter
@@ -189,5 +191,5 @@ def test_calibration_lookup_order(tmp_path, motion, calibration):
     assert resolve_calibration(None, sysc, b)[1] == str(tmp_path / "flag.yaml")
     cal, src = resolve_calibration(None, bare, b)
     assert cal.boresight_deg.tolist() == [3.0, 2.0, 1.0] and contract.META_CALIBRATION in src
-    with pytest.raises(OfflineError, match="--calibration"):
+    with pytest.raises(MlsError, match="--calibration"):
         resolve_calibration(None, bare, None)

@@ -1,7 +1,7 @@
 """Pose buffer and scan queue of the live node: bounded, data time, same points as offline."""
 import numpy as np
 
-from conftest import T0_NS, AnalyticMotion, simulate_scans
+from georef_helpers import T0_NS, AnalyticMotion, simulate_scans
 from mls import messages as M
 from mls_georef.georef import PoseTable
 from mls_georef.offline import georeference_scan

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from conftest import T0_NS
+from georef_helpers import T0_NS
 from mls_georef.calibration import Calibration
 from mls_georef.georef import PoseTable, ScanBatch, returns_from_batch
 from mls_georef.params import NoiseModel

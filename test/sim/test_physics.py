@@ -11,7 +11,7 @@ from mls.frames import boresight_matrix
 from mls_sim.sensors import range_sigma, step_angles
 from mls_sim.simulate import sensor_streams
 
-from conftest import level_static, make
+from sim_helpers import level_static, make
 
 
 def test_level_static_imu_reads_g_up_and_the_earth_rate():

@@ -101,6 +101,7 @@ class _Readers:
         self.gnss = GnssReader(SerialLink(gnss_port, timeout_s=0.05),
                                GnssDecoder(GnssDecoderConfig.from_system(cfg)))
         self.imu, self.mag, self.scs, self.scans, self.sols = [], [], [], [], []
+        self.bridge_upto = 0
         self.reconnected = {"bridge": 0, "hokuyo": 0, "gnss": 0}
         self.threads = [threading.Thread(target=self._guard, args=(f,), daemon=True)
                         for f in (self._bridge, self._hokuyo, self._gnss)]
@@ -133,10 +134,12 @@ class _Readers:
                 self.blink.open()
                 self.bridge.decoder.reset()
                 self.reconnected["bridge"] = 1
+            started = time.time_ns()
             data = self.blink.read()
-            if not data:
-                continue
             host = time.time_ns()
+            if not data:
+                self.bridge_upto = started
+                continue
             for out in self.bridge.feed(data, host):
                 if out.topic == contract.IMU_RAW.name:
                     self.imu.append((out.stamp_ns, out.sample.dt_s, *out.sample.gyro, *out.sample.accel))
@@ -148,6 +151,7 @@ class _Readers:
                     with self.lock:
                         self.stamper.add_scs(t, out.event.rotation, host)
                     self.scs.append(t)
+            self.bridge_upto = started          # every bridge byte written before `started` is in
         self.blink.close()
 
     def _hokuyo(self):
@@ -164,6 +168,12 @@ class _Readers:
                 if self.stop.is_set():
                     break
                 raise
+            # a node graph delivers an SCS edge before the scan that follows it by 20 ms; threads
+            # of one test process under load may not: wait (<= 0.2 s) until the bridge reader has
+            # taken every byte written before this scan arrived
+            t_wait = time.monotonic() + 0.2
+            while self.bridge_upto < raw.host_rx_ns and time.monotonic() < t_wait:
+                time.sleep(0.0005)
             with self.lock:
                 stamp, mode = self.stamper.stamp(raw)
             self.scans.append((stamp, mode, raw.session, raw.ranges_mm.copy()))
@@ -428,7 +438,8 @@ def test_rig_stops_cleanly_on_sigterm(tiny_bag, tmp_path):
 
     link = tmp_path / "gnss0"
     proc = subprocess.Popen([sys.executable, "-m", "mls_sim.emulators.rig", "--bag", str(tiny_bag[0]),
-                             "--hokuyo-port", "0", "--gnss-link", str(link), "--start-offset", "3"],
+                             "--hokuyo-port", "0", "--gnss-link", str(link), "--start-offset", "3",
+                             "--lead-in", "0.3"],
                             stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parents[2])
     try:
         lines = []

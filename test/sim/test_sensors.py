@@ -14,7 +14,7 @@ from mls.cdr import CdrTemplate
 from mls_sim.sensors import dipole_field, earth_field_enu, heading_angles
 from mls_sim.simulate import sensor_streams
 
-from conftest import make
+from sim_helpers import make
 
 WALK = {"legs": [{"kind": "stand", "duration_s": 2.0}, {"kind": "straight", "length_m": 4.0},
                  {"kind": "arc", "length_m": 4.0, "turn_deg": 60.0}]}
