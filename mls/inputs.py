@@ -38,19 +38,21 @@ def resolve_system(flag: str | Path | None, bag: Bag) -> tuple[SystemConfig, str
                      f"'{contract.META_SYSTEM}' metadata)")
 
 
-def resolve_calibration(flag: str | Path | None, system: SystemConfig, bag: Bag):
+def resolve_calibration(flag: str | Path | None, system: SystemConfig | None = None, bag: Bag | None = None):
     from mls_georef.calibration import load_calibration, parse_calibration
 
     if flag is not None:
         return load_calibration(flag), str(flag)
-    path = system.calibration_path
+    path = system.calibration_path if system is not None else None
     if path is not None:
         return load_calibration(path), str(path)
-    text = bag.custom_data.get(contract.META_CALIBRATION)
+    text = bag.custom_data.get(contract.META_CALIBRATION) if bag is not None else None
     if text:
-        return parse_calibration(text, f"{bag.path} (metadata {contract.META_CALIBRATION})"), "bag metadata"
-    raise InputError(f"{bag.path}: no calibration: pass --calibration CALIB.yaml, set 'calibration' in the "
-                     f"system YAML, or record the bag with one")
+        src = f"{bag.path} (metadata {contract.META_CALIBRATION})"
+        return parse_calibration(text, src), src
+    where = f"{bag.path}: " if bag is not None else ""
+    raise InputError(f"{where}no calibration: pass --calibration CALIB.yaml, set 'calibration' in the "
+                     f"system YAML, or use a bag whose metadata holds {contract.META_CALIBRATION}")
 
 
 def resolve_origin(system: SystemConfig, bag: Bag) -> tuple[MapOrigin, str]:
@@ -69,3 +71,22 @@ def resolve_origin(system: SystemConfig, bag: Bag) -> tuple[MapOrigin, str]:
             return MapOrigin(fix.latitude, fix.longitude, fix.altitude), "first RTK fix (sigma <= 5 cm)"
     raise InputError(f"{bag.path}: no map origin: set map.origin in the system YAML (no metadata and no "
                      f"/gnss/fix with horizontal sigma <= 5 cm)")
+
+
+def truth_trajectory(bag: Bag, origin: MapOrigin):
+    """/truth/odometry of a simulated bag (base_link in map, R_b^map) as a Trajectory, or None."""
+    from mls.messages import stamp_ns
+    from mls.trajectory import from_odometry_messages
+
+    if contract.TRUTH_ODOMETRY.name not in bag.topics:
+        return None
+    t, p, q = [], [], []
+    for _, _, m in bag.messages(topics=[contract.TRUTH_ODOMETRY.name]):
+        t.append(stamp_ns(m))
+        pp, oo = m.pose.pose.position, m.pose.pose.orientation
+        p.append([pp.x, pp.y, pp.z])
+        q.append([oo.x, oo.y, oo.z, oo.w])
+    if len(t) < 2:
+        return None
+    t_arr, idx = np.unique(np.array(t, np.int64), return_index=True)
+    return from_odometry_messages(t_arr, np.array(p)[idx], np.array(q)[idx], origin, "truth")

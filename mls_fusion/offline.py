@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Iterable, Iterator
 
 import numpy as np
-import yaml
 
 from mls import contract
 from mls.bags import Bag, BagError, deserialize, open_bag
@@ -22,12 +21,15 @@ from mls.earth import MapOrigin
 from mls.errors import MlsError
 from mls.messages import stamp_ns
 from mls.progress import Progress
-from mls.trajectory import Trajectory, from_odometry_messages
+from mls.trajectory import Trajectory
 from mls_fusion import smoother
 from mls_fusion.evaluation import errors_against_truth
 from mls_fusion.filter import FusionFilter
 from mls_fusion.output import records_to_trajectory
 from mls_fusion.params import FusionParams, params_from_system
+
+
+from mls.inputs import resolve_origin, truth_trajectory  # noqa: E402
 
 
 class FusionRunError(MlsError):
@@ -187,43 +189,6 @@ def bag_events(bag: Bag, counts_bad: dict) -> Iterator[tuple]:
             yield ev
 
 
-def _origin(system: SystemConfig, bag: Bag) -> tuple[MapOrigin, str]:
-    if system.map_origin is not None:
-        return system.map_origin, "config"
-    txt = bag.custom_data.get(contract.META_MAP_ORIGIN)
-    if txt:
-        try:
-            d = yaml.safe_load(txt)
-            return MapOrigin(float(d["lat_deg"]), float(d["lon_deg"]), float(d.get("h_m", 0.0))), "bag metadata"
-        except Exception:  # noqa: BLE001
-            pass
-    for topic, _t, m in bag.messages(topics=[contract.GNSS_FIX.name]):
-        c = np.asarray(m.position_covariance, float)
-        if m.status.status >= 0 and m.position_covariance_type > 0 and max(c[0], c[4]) <= 0.05**2 and c[0] > 0:
-            return MapOrigin(m.latitude, m.longitude, m.altitude), "first RTK fix"
-    raise FusionRunError(f"{bag.path}: no map origin (not in the config, not in the bag's metadata, "
-                         "and no /gnss/fix with a horizontal sigma <= 5 cm)")
-
-
-def truth_from_bag(bag: Bag, origin: MapOrigin) -> Trajectory | None:
-    """/truth/odometry (base_link in map, R_b^map) as a Trajectory, or None when absent."""
-    if contract.TRUTH_ODOMETRY.name not in bag.topics:
-        return None
-    t, p, q = [], [], []
-    for _topic, _r, m in bag.messages(topics=[contract.TRUTH_ODOMETRY.name]):
-        t.append(stamp_ns(m))
-        pp, oo = m.pose.pose.position, m.pose.pose.orientation
-        p.append((pp.x, pp.y, pp.z))
-        q.append((oo.x, oo.y, oo.z, oo.w))
-    if len(t) < 2:
-        return None
-    t = np.array(t, np.int64)
-    o = np.argsort(t, kind="stable")
-    keep = np.r_[True, np.diff(t[o]) > 0]
-    o = o[keep]
-    return from_odometry_messages(t[o], np.array(p)[o], np.array(q)[o], origin)
-
-
 def run_bag(bag_path: str | Path | Bag, system: SystemConfig | None = None, forward_only: bool = False,
             progress: bool = True) -> FusionResult:
     """Forward filter (+ RTS unless forward_only) over a bag's raw topics, in receive order.
@@ -239,8 +204,8 @@ def run_bag(bag_path: str | Path | Bag, system: SystemConfig | None = None, forw
                                      f"'{contract.META_SYSTEM}' metadata)")
             system = parse_system(txt, f"{bag.path} metadata {contract.META_SYSTEM}")
         params = params_from_system(system)
-        origin, src = _origin(system, bag)
-        truth = truth_from_bag(bag, origin)
+        origin, src = resolve_origin(system, bag)
+        truth = truth_trajectory(bag, origin)
         bad: dict = {}
         dur = max((bag.end_ns - bag.start_ns) * 1e-9, 1e-9)
         with Progress("fusion", total=dur, unit="s", enabled=progress) as pr:

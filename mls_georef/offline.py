@@ -35,6 +35,10 @@ from mls_georef.params import GeorefParams, georef_params
 from mls_georef.uncertainty import consistency, point_sigma
 
 
+from mls.inputs import resolve_calibration  # noqa: E402,F401  (the contract's lookup order)
+from mls.inputs import truth_trajectory as truth_trajectory_from_bag  # noqa: E402,F401
+
+
 class OfflineError(MlsError):
     """A bag cannot be georeferenced (no scans, no overlap with the trajectory)."""
 
@@ -389,44 +393,6 @@ def write_truth_figure(cloud: Cloud, path: str | Path, max_points: int = 500_000
 # --------------------------------------------------------------------------------------------
 # Inputs for `mls process` (lookup order of the contract) and truth helpers
 # --------------------------------------------------------------------------------------------
-def resolve_calibration(flag: str | Path | None = None, system: Any = None,
-                        bag: Bag | None = None) -> tuple[Calibration, str]:
-    """The calibration in the contract's lookup order: the ``--calibration`` flag, then the
-    ``calibration`` path of the system YAML in use, then the bag's ``mls.calibration`` metadata,
-    else an :class:`OfflineError` naming what is missing. Returns (calibration, where it came from)."""
-    from mls_georef.calibration import load_calibration, parse_calibration
-
-    if flag is not None:
-        return load_calibration(flag), str(flag)
-    path = getattr(system, "calibration_path", None) if system is not None else None
-    if path is not None:
-        return load_calibration(path), str(path)
-    if bag is not None and contract.META_CALIBRATION in bag.custom_data:
-        src = f"{bag.path} (metadata {contract.META_CALIBRATION})"
-        return parse_calibration(bag.custom_data[contract.META_CALIBRATION], src), src
-    raise OfflineError("no calibration: give --calibration CALIB.yaml, set 'calibration' in the system YAML, "
-                       f"or use a bag whose metadata holds {contract.META_CALIBRATION}")
-
-
-def truth_trajectory_from_bag(bag: Bag, origin: MapOrigin) -> Trajectory | None:
-    """/truth/odometry of a simulated bag as a Trajectory (base_link in map, R_b^map), or None."""
-    from mls.trajectory import from_odometry_messages
-
-    if contract.TRUTH_ODOMETRY.name not in bag.topics:
-        return None
-    t, p, q = [], [], []
-    for _, _, m in bag.messages(topics=[contract.TRUTH_ODOMETRY.name]):
-        t.append(stamp_ns(m))
-        pp, oo = m.pose.pose.position, m.pose.pose.orientation
-        p.append([pp.x, pp.y, pp.z])
-        q.append([oo.x, oo.y, oo.z, oo.w])
-    if not t:
-        return None
-    t_arr = np.array(t, np.int64)
-    t_arr, idx = np.unique(t_arr, return_index=True)
-    return from_odometry_messages(t_arr, np.array(p)[idx], np.array(q)[idx], origin, "truth")
-
-
 def _stats(x: np.ndarray) -> dict:
     a = np.abs(x)
     return {"points": int(len(x)), "mean_m": float(np.mean(x)), "median_m": float(np.median(x)),
