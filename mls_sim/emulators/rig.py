@@ -25,7 +25,7 @@ fixed when the rig starts (rate 1 = real time; the drivers' host-time heuristics
   epochs = the header stamps (exact to the format's resolution).
 
 Stdout (machine-readable): ``READY bridge /dev/pts/N [link=PATH]``, ``READY hokuyo HOST:PORT``,
-``READY gnss /dev/pts/M [link=PATH]``, ``RIG RUNNING bag_start_ns=... rate=...``, and at the end
+``READY gnss /dev/pts/M [link=PATH]``, (after --lead-in S) ``RIG RUNNING bag_start_ns=... rate=...``, and at the end
 (bag played out, --duration, Ctrl-C or SIGTERM) ``RIG DONE`` with counts; exit 0.
 
 Example:  mls emulate rig --bag sim_bag --hokuyo-port 0 --gnss-link /tmp/gnss0 --bridge-link /tmp/bridge0
@@ -575,6 +575,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="start S bag seconds after the bag's first event (default 0)")
     parser.add_argument("--duration", type=float, default=0.0, metavar="S",
                         help="play S bag seconds, then stop (default 0 = to the end of the bag)")
+    parser.add_argument("--lead-in", type=float, default=0.0, metavar="S",
+                        help="wait S wall seconds after READY before the bag clock starts, so drivers can "
+                             "connect and see the first PPS (default 0)")
     parser.add_argument("--drift-ppm", type=float, default=20.0, help="bridge oscillator error, ppm (default 20)")
     parser.add_argument("--jitter-ticks", type=float, default=0.5, help="bridge tick jitter, 1-sigma ticks of 100 ns")
     parser.add_argument("--hokuyo-host", default="127.0.0.1", help="Hokuyo TCP address (default 127.0.0.1)")
@@ -613,6 +616,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"READY hokuyo {rig.hokuyo.host}:{rig.hokuyo.port}", flush=True)
         print(f"READY gnss {g.path}" + (f" link={g.link}" if g.link else "") + f" format={opt.gnss_format}",
               flush=True)
+        if args.lead_in > 0:
+            stop.wait(args.lead_in)           # devices answer, the clock holds at the start
         rig.start()
         print(f"RIG RUNNING bag_start_ns={rig.t_begin} bag_end_ns={rig.t_end} rate={opt.rate}", flush=True)
         rig.run_until_done(stop)
