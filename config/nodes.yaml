@@ -58,3 +58,28 @@ gnss:
     backoff_initial_s: 0.25             # first reopen delay [s] (doubles per failure)
     backoff_max_s: 5.0                  # longest reopen delay [s]
     poll_period_s: 0.01                 # publish timer period [s]
+
+# --- fusion: the GNSS/IMU EKF (noise and geometry: the system YAML's imu/gnss/fusion sections)
+fusion:
+  ros__parameters:
+    system_config: ""                   # system YAML (empty: config/system.yaml)
+    reliable: false                     # subscribe the sensor topics reliable (replays) instead of best-effort
+    publish_tf: true                    # odom -> base_link on /tf at 100 Hz
+    publish_map_to_odom: true           # identity map -> odom on /tf_static (false: a SLAM stack owns it)
+    reorder_hold_s: 0.0                 # > 0: hold inputs [s] and process them in publication order
+    map_frame: "map"
+    odom_frame: "odom"
+    base_frame: "base_link"
+    earth_frame: "earth"
+    gnss_frame: "gnss"
+
+# --- georef: one PointCloud2 per scan in map and in the laser frame, with per-point sigma
+georef:
+  ros__parameters:
+    system_config: ""                   # system YAML (empty: config/system.yaml); filters: its georef section
+    calibration_file: ""                # calibration YAML (empty: the system YAML's); re-read when set
+    reliable: false                     # subscribe /scan reliable (replays) instead of best-effort
+    publish_laser_cloud: true           # also publish /points_laser
+    map_frame: "map"
+    base_frame: "base_link"
+    laser_frame: "laser"

@@ -42,6 +42,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--bag", type=Path, default=None, help="with --sim: the simulated bag to play (default: simulate)")
     p.add_argument("--scenario", type=Path, default=None, help="with --sim and no --bag: scenario to simulate")
     p.add_argument("--rate", type=float, default=1.0, help="with --sim: playback rate of the emulators (default 1)")
+    p.add_argument("--lead-in", type=float, default=10.0, metavar="S",
+                   help="with --sim: seconds the emulators wait for the nodes before the bag starts (default 10)")
     p.add_argument("--record", type=Path, default=None, metavar="DIR",
                    help="record the raw topics into this bag (default runs/<UTC time>)")
     p.add_argument("--no-record", action="store_true", help="do not start the recorder")
@@ -123,8 +125,16 @@ class Launch:
         if self.args.sim:
             bag, system, _ = self._sim_inputs()
             rig = [_python(), "-m", "mls", "emulate", "rig", "--bag", str(bag), "--hokuyo-port", "0",
-                   "--rate", str(self.args.rate)]
-            self.sup.start(ChildSpec("rig", rig, ready_line="RIG RUNNING", ready_timeout_s=60.0))
+                   "--rate", str(self.args.rate), "--lead-in", str(self.args.lead_in),
+                   "--gnss-format", "novatel"]   # BESTPOS + HEADING2: positions and the compass baseline
+            self.sup.start(ChildSpec("rig", rig))
+            t_end = time.monotonic() + 60.0
+            while len(self.rig_ready) < 3 and time.monotonic() < t_end:
+                if self.sup.poll():
+                    raise LaunchError("the emulator rig exited before its devices were ready")
+                time.sleep(0.05)
+            if len(self.rig_ready) < 3:
+                raise LaunchError(f"the emulator rig did not report its devices (got {sorted(self.rig_ready)})")
             host, _, port = self.rig_ready.get("hokuyo", "127.0.0.1:10940").rpartition(":")
             overrides["hokuyo"] = {"ip_address": host, "ip_port": port}
             overrides["gnss"] = {"port": self.rig_ready.get("gnss", "")}

@@ -154,9 +154,10 @@ class GeorefNode(MlsNode):
                 **self.scan_rate.values("scan_"), **self.pose_rate.values("pose_")}
         vals.update({f"dropped_{k}": v for k, v in self.dropped_counts.items()})
         vals["dropped_overflow"] = self.queue.dropped_overflow
+        vals["dropped_implausible_stamp"] = self.queue.dropped_implausible
         if self.latency_ms:
             vals["latency_p99_ms"] = f"{np.percentile(self.latency_ms, 99):.2f}"
-        dropped = sum(self.dropped_counts.values()) + self.queue.dropped_overflow
+        dropped = sum(self.dropped_counts.values()) + self.queue.dropped_overflow + self.queue.dropped_implausible
         level = M.DIAG_OK if dropped == 0 else M.DIAG_WARN
         msg = "georeferencing" if self.published else "waiting for scans and poses"
         return [("clouds", level, msg, "", vals)]

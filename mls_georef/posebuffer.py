@@ -117,6 +117,8 @@ class ScanQueue:
     dropped_timeout: int = 0
     dropped_overflow: int = 0
     dropped_too_old: int = 0
+    dropped_implausible: int = 0
+    implausible_ahead_s: float = 10.0
 
     def push(self, scan: Any) -> None:
         """Queue a LaserScan (its step times: stamp + i·time_increment)."""
@@ -138,13 +140,20 @@ class ScanQueue:
         timeout without the poses arriving."""
         ready, dropped = [], []
         newest_pose = poses.newest_ns
-        newest_scan = max((t1 for _, t1, _ in self._q), default=None)
-        data_now = max(x for x in (newest_pose, newest_scan) if x is not None) if (newest_pose or newest_scan) else None
+        # Data time: the newest pose or scan stamp. A scan stamped far ahead of every pose (a driver's
+        # host-clock fallback, months off the GPS time base) must not move it: it is dropped instead.
+        ahead = None if newest_pose is None else newest_pose + int(self.implausible_ahead_s * 1e9)
+        stamps = [t1 for _, t1, _ in self._q if ahead is None or t1 <= ahead]
+        candidates = [x for x in (newest_pose, max(stamps, default=None)) if x is not None]
+        data_now = max(candidates) if candidates else None
         keep = deque()
         while self._q:
             t0, t1, scan = self._q.popleft()
             if poses.covers(t0, t1):
                 ready.append(scan)
+            elif ahead is not None and t0 > ahead:
+                dropped.append(scan)     # far ahead of every pose: no pose will ever cover it
+                self.dropped_implausible += 1
             elif len(poses) and poses.oldest_ns is not None and t0 < poses.oldest_ns and \
                     poses.newest_ns is not None and poses.newest_ns >= t1:
                 dropped.append(scan)

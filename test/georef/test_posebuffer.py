@@ -78,3 +78,23 @@ def test_table_of_uncovered_span_is_a_named_error():
     buf.add(T0_NS + 10_000_000, (0, 0, 0), (0, 0, 0, 1))
     with pytest.raises(GeorefError, match="not buffered"):
         buf.table(T0_NS + 5_000_000, T0_NS + 20_000_000)
+
+
+def test_a_scan_stamped_in_another_time_base_is_dropped_without_stalling_the_rest(calibration):
+    """A driver's host-clock fallback stamps a scan months off the GPS time base; it must be dropped
+    as implausible and not count as data time (which would time every later scan out)."""
+    motion = AnalyticMotion()
+    traj = motion.trajectory(3.0)
+    stamps, ranges, *_, ti = simulate_scans(motion, calibration, 8, t_first_ns=T0_NS + 500_000_000)
+    scans = [M.laser_scan(int(s), r, time_increment=ti) for s, r in zip(stamps, ranges)]
+    buf = PoseBuffer(span_s=5.0)
+    q = ScanQueue(timeout_s=0.2)
+    for i in range(40):
+        buf.add_odometry(_odom(traj, i))
+    q.push(M.laser_scan(int(stamps[0]) + 180 * 86_400 * 10**9, ranges[0], time_increment=ti))  # half a year on
+    for s in scans:
+        q.push(s)
+    for i in range(40, 120):
+        buf.add_odometry(_odom(traj, i))
+    ready, dropped = q.pop_ready(buf)
+    assert len(ready) == 8 and len(dropped) == 1 and q.dropped_implausible == 1 and q.dropped_timeout == 0
