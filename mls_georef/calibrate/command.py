@@ -13,6 +13,11 @@ of a simulated scene from one georeferenced TLS station (PLANES.yaml + CSV per p
 network simulator: predicted σ [mm, deg] and correlations of the six parameters, partial
 redundancies per group and per station attitude, plane sensitivities; a Monte Carlo compares the
 empirical scatter of N noisy realisations with the prediction.
+
+Example (a simulated survey end to end):
+  mls simulate config/scenarios/calibration_survey.yaml -o cal_bag
+  mls calibrate simulate-tls cal_bag -o cal_tls
+  mls calibrate run cal_bag --planes cal_tls/planes.yaml -o cal_out
 """
 from __future__ import annotations
 

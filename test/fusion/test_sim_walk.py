@@ -47,7 +47,7 @@ def test_run_bag_forward_only_is_the_same_code_path(tmp_path):
     assert np.array_equal(r1.trajectory.t_ns, r2.forward.t_ns)
     assert np.array_equal(r1.trajectory.pos_map, r2.forward.pos_map)
     assert np.array_equal(r1.trajectory.att_bn.as_quat(), r2.forward.att_bn.as_quat())
-    assert r1.origin_source == "config"
+    assert r1.origin_source == "system YAML"
     e = r2.errors["forward"]
     assert e["horizontal_rms_m"] < 0.02 and e["roll_rms_deg"] < 0.1
     rep = r2.report()

@@ -35,7 +35,10 @@ def test_gnss_node_publishes_epoch_stamped_solutions_and_survives_its_receiver_v
     node = procs("gnss_node", "-m", "mls_driver.gnss.node", "--ros-args", *remap, "-p", f"port:={link}",
                  "-p", "backoff_max_s:=0.5", env=env)
     assert node.wait_output("GNSS receiver on", 30), node.text()
-    time.sleep(2.5)                                 # no device yet: the node waits and says so
+    # the recorder must hear the node's diagnostics before the device appears (discovery can take
+    # seconds on a loaded machine), then: no device yet, the node waits and says so
+    assert rec.wait_output(f"subscribed {prefix}/diagnostics", 30), rec.text()
+    time.sleep(2.5)
     emu = _emulator(procs, env, link, "emulator1")
     t_up = time.time_ns()
     time.sleep(3.5)
