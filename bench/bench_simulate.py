@@ -27,7 +27,7 @@ def main() -> int:
     repo = Path(__file__).resolve().parent.parent
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bag"
-        cmd = [sys.executable, "-m", "mls_sim.command", "-o", str(out), "--duration", str(duration), "--quiet", *flags]
+        cmd = [sys.executable, "-m", "mls", "simulate", "-o", str(out), "--duration", str(duration), "--quiet", *flags]
         # warm-up (numba's on-disk cache of the ray-cast kernel, OS file cache)
         subprocess.run(cmd[:3] + ["-o", str(Path(tmp) / "warm"), "--duration", "1", "--quiet"], cwd=repo,
                        check=True, capture_output=True)

@@ -10,9 +10,7 @@ scene and the resolved scenario, so that `mls process OUT` needs nothing else.
 from __future__ import annotations
 
 import argparse
-import sys
 
-from mls.errors import MlsError
 
 EPILOG = """\
 units: the scenario's keys carry their units (_m metres, _deg degrees, _s seconds, _hz hertz, _ppm,
@@ -52,19 +50,3 @@ def run(args: argparse.Namespace) -> int:
                       progress=not args.quiet)
     print(result.summary())
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry (``python -m mls_sim.command``), for use before mls/cli.py registers it."""
-    parser = argparse.ArgumentParser(prog="mls simulate")
-    add_arguments(parser)
-    args = parser.parse_args(argv)
-    try:
-        return run(args)
-    except MlsError as exc:
-        print(f"mls simulate: error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

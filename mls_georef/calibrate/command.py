@@ -298,19 +298,3 @@ def _run(args) -> int:
 
 class CalibrateArgumentError(MlsError):
     """The command line of ``mls calibrate`` combines inputs that do not fit together."""
-
-
-def main(argv=None) -> int:
-    """Stand-alone entry (``python -m mls_georef.calibrate.command``) until mls/cli.py registers it."""
-    p = argparse.ArgumentParser(prog="mls calibrate", description=__doc__.splitlines()[0])
-    add_arguments(p)
-    args = p.parse_args(argv)
-    try:
-        return run(args)
-    except MlsError as exc:
-        print(f"mls calibrate: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
