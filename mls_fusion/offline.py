@@ -209,11 +209,15 @@ def run_bag(bag_path: str | Path | Bag, system: SystemConfig | None = None, forw
         bad: dict = {}
         dur = max((bag.end_ns - bag.start_ns) * 1e-9, 1e-9)
         with Progress("fusion", total=dur, unit="s", enabled=progress) as pr:
-            t_start = bag.start_ns
-
             class _P:
+                """Progress in data time from the first event's stamp (a recorded bag's receive
+                times are host times, its stamps GPS-derived: they need not share an epoch)."""
+
+                t0: float | None = None
+
                 def update(self, t_s):
-                    pr.update(max(0.0, t_s - t_start * 1e-9))
+                    self.t0 = t_s if self.t0 is None else self.t0
+                    pr.update(max(0.0, t_s - self.t0))
 
             res = run_events(bag_events(bag, bad), params, origin, forward_only, truth, _P())
         res.origin_source = src
