@@ -38,6 +38,8 @@ def test_status_shows_each_node_and_its_state():
 
 @pytest.mark.ros
 def test_replay_clock_follows_the_bag_receive_times(tmp_path):
+    import threading
+
     t0 = 1_800_000_000_000_000_000
     with bags.BagWriter(tmp_path / "src") as w:
         w.add_topic(contract.IMU_RAW)
@@ -47,19 +49,28 @@ def test_replay_clock_follows_the_bag_receive_times(tmp_path):
     env = _env(15)
     rec = subprocess.Popen([sys.executable, "-m", "mls", "record", "-o", str(tmp_path / "rec"), "/clock",
                             "--min-free-mb", "1"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(1.0)
-    rep = subprocess.run([sys.executable, "-m", "mls", "replay", str(tmp_path / "src"), "--clock", "50",
-                          "--wait-subscribers", "0"], env=env, capture_output=True, text=True, timeout=60)
-    time.sleep(3.0)   # the recorder discovers /clock while it is published
-    rep2 = subprocess.run([sys.executable, "-m", "mls", "replay", str(tmp_path / "src"), "--clock", "50"], env=env,
-                          capture_output=True, text=True, timeout=60)
-    time.sleep(1.0)
-    rec.send_signal(signal.SIGINT)
-    rec.communicate(timeout=30)
-    assert rep.returncode == 0 and rep2.returncode == 0, rep.stderr + rep2.stderr
+    subscribed = threading.Event()
+
+    def watch():
+        for line in rec.stderr:
+            if "subscribed /clock" in line:
+                subscribed.set()
+
+    threading.Thread(target=watch, daemon=True).start()
+    rep = subprocess.Popen([sys.executable, "-m", "mls", "replay", str(tmp_path / "src"), "--clock", "50", "--loop"],
+                           env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert subscribed.wait(60), "the recorder never discovered /clock"
+        time.sleep(3.0)                           # more than one pass of the 2 s bag
+    finally:
+        rep.send_signal(signal.SIGINT)
+        rep.communicate(timeout=30)
+        time.sleep(0.5)
+        rec.send_signal(signal.SIGINT)
+        rec.wait(timeout=30)
     with bags.open_bag(tmp_path / "rec") as bag:
         clock = np.array([M.stamp_ns(m.clock) for _, _, m in bag.messages(topics=["/clock"])])
-    assert len(clock) >= 40                         # ~50 Hz over the 2 s of the second replay
+    assert len(clock) >= 60                         # ~50 Hz for 3 s
     assert clock.min() >= t0 and clock.max() <= t0 + 400 * 5_000_000
     steps = np.diff(clock)
     assert np.median(steps[steps > 0]) == pytest.approx(20_000_000, rel=0.3)   # 50 Hz of bag time

@@ -9,7 +9,7 @@ from mls import contract
 from mls import messages as M
 from mls.bags import open_bag
 from mls.trajectory import from_odometry_messages
-from mls_sim import command
+from mls.cli import main as mls_main
 from mls_sim.simulate import motion_from_bag, truth_from_bag, truth_trajectory
 
 
@@ -37,7 +37,7 @@ def test_truth_trajectory_is_the_bag_truth(short_bag):
 
 def test_cli_writes_and_reports(tmp_path, capsys):
     out = tmp_path / "bag"
-    assert command.main(["-o", str(out), "--duration", "1.2", "--seed", "4", "--no-truth-points", "--quiet"]) == 0
+    assert mls_main(["simulate", "-o", str(out), "--duration", "1.2", "--seed", "4", "--no-truth-points", "--quiet"]) == 0
     text = capsys.readouterr().out
     assert str(out) in text and "/scan" in text and "mean range" in text and "% of steps return" in text
     with open_bag(out) as bag:
@@ -55,6 +55,6 @@ def test_cli_errors_are_one_line(tmp_path, capsys, argv, what):
     bad.write_text("imu: {rate_hz: -1.0}\n")
     (tmp_path / "exists").mkdir()
     argv = [a.format(bad=bad, out=tmp_path / "o", exists=tmp_path / "exists") for a in argv]
-    assert command.main(argv) == 2
+    assert mls_main(["simulate", *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert what in err and "\n" not in err and "Traceback" not in err
