@@ -94,6 +94,10 @@ class RecorderNode(Node):
         self.done = False
         self.exit_code = 0
         self._open_part()
+        from mls.ros.runtime import BytesPublisher
+
+        self.diag_pub = BytesPublisher(self, contract.DIAGNOSTICS)
+        self._last_counts: dict[str, int] = {}
         self.create_timer(opts.poll_period_s, self._discover)
         self.create_timer(1.0, self._housekeeping)
         self._discover()
@@ -175,7 +179,24 @@ class RecorderNode(Node):
         except OSError as exc:
             self._stop("the disk is full" if exc.errno == errno.ENOSPC else f"write failed ({exc})")
 
+    def _diagnostics(self) -> None:
+        """/diagnostics: the bag, free disk, messages and rates per topic (rates over the last second)."""
+        from mls import messages as M
+
+        free_mb = free_bytes(self.opts.out) / 2**20
+        vals = {"bag": str(self.paths[-1]) if self.paths else "", "free_mb": f"{free_mb:.0f}",
+                "topics": len(self.counts), "messages": sum(self.counts.values())}
+        for topic, n in sorted(self.counts.items()):
+            vals[f"{topic} count"] = n
+            vals[f"{topic} rate_hz"] = n - self._last_counts.get(topic, 0)
+        self._last_counts = dict(self.counts)
+        level = M.DIAG_OK if self.stopped_reason is None else M.DIAG_ERROR
+        level = M.DIAG_WARN if level == M.DIAG_OK and free_mb < 4 * self.opts.min_free_bytes / 2**20 else level
+        msg = "recording" if self.stopped_reason is None else f"stopped: {self.stopped_reason}"
+        self.diag_pub.publish(M.diagnostic_array(time.time_ns(), [("recorder: bag", level, msg, "recorder", vals)]))
+
     def _housekeeping(self) -> None:
+        self._diagnostics()
         if self.done:
             return
         if free_bytes(self.opts.out) < self.opts.min_free_bytes // 4:

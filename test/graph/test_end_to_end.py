@@ -41,6 +41,8 @@ def test_emulated_backpack_meets_the_accuracy_of_the_issues(tmp_path):
         odom = list(rec.messages(topics=["/odometry"]))
         clouds = {M.stamp_ns(m): M.cloud_to_array(m) for _, _, m in rec.messages(topics=["/points"])}
         assert rec.topics["/gnss/baseline"].count > 0 and rec.topics["/imu/data_raw"].count > 0
+        reporting = {st.name.split(":")[0] for _, _, m in rec.messages(topics=["/diagnostics"]) for st in m.status}
+    assert {"bridge", "hokuyo", "gnss", "fusion", "georef", "recorder"} <= reporting, reporting   # every node
 
     # live /odometry within the fusion issue's accuracy (forward filter, after the alignment)
     t = np.array([M.stamp_ns(m) for _, _, m in odom])
