@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import shutil
-import sys
 import time
 from pathlib import Path
 
@@ -44,39 +43,6 @@ def render(latest: dict[str, dict], disk: Path, now: float) -> tuple[str, int]:
 
 
 def run(args: argparse.Namespace) -> int:
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
+    from mls.ros.status_node import watch
 
-    from mls.ros.runtime import StopFlag, ros_argv
-    from mls.ros.status_node import StatusNode
-
-    stop = StopFlag().install()
-    rclpy.init(args=ros_argv(["mls"]), signal_handler_options=SignalHandlerOptions.NO)
-    ex = SingleThreadedExecutor()
-    node = StatusNode()
-    ex.add_node(node)
-    code = 0
-    try:
-        t_end = time.monotonic() + args.wait
-        next_draw = 0.0
-        while not stop.is_set():
-            ex.spin_once(timeout_sec=0.1)
-            now = time.monotonic()
-            if args.once:
-                if now >= t_end:
-                    text, worst = render(node.latest, args.disk, now)
-                    print(text)
-                    code = 1 if worst >= 2 else 0
-                    break
-            elif now >= next_draw:
-                text, _ = render(node.latest, args.disk, now)
-                if sys.stdout.isatty():
-                    sys.stdout.write("\x1b[H\x1b[2J")
-                print(text, flush=True)
-                next_draw = now + 1.0
-    finally:
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return watch(lambda latest, now: render(latest, args.disk, now), once=args.once, wait_s=args.wait)
