@@ -1,9 +1,10 @@
-"""mls: acquisition and georeferencing for a backpack mobile laser scanner.
+"""mls: acquisition and direct georeferencing for a backpack mobile laser scanner.
 
-One entry point, one subcommand per task. Each subcommand lives in its own module, which exposes
-``add_arguments(parser)`` and ``run(args) -> int``; the first line of that module's docstring is
-its one-line help and the rest its description. Errors a user can act on (MlsError) print as one
-line with exit code 2; set MLS_DEBUG=1 to see tracebacks.
+A typical session: `mls simulate -o walk` (or record the backpack with `mls launch`), then
+`mls process walk -o products` (trajectory, LAS cloud with per-point sigma, report), `mls view
+products`, and `mls evaluate products/cloud.las --reference REF -o evaluation`. `mls demo` runs all
+of it on the default simulated walk. User errors print as one line with exit code 2; set
+MLS_DEBUG=1 to see tracebacks.
 """
 from __future__ import annotations
 
