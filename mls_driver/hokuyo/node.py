@@ -84,6 +84,12 @@ class HokuyoNode(MlsNode):
         self.pending: deque = deque()
         self.scs_wait_ns = int(float(p["scs_wait_s"]) * 1e9)
         self.held = 0
+        # Until the first SCS edge, scans are dropped for scs_timeout_s + 2.5 s after the first scan: a
+        # bridge still locking its clock (two PPS) must not make the first scans host-clock stamped
+        # (months off the GPS time base). Without any bridge, host stamps follow after that.
+        self.first_scan_ns: int | None = None
+        self.startup_wait_ns = int((float(p["scs_timeout_s"]) + 2.5) * 1e9)
+        self.dropped_before_scs = 0
         self.reader = DeviceReader(f"hokuyo {self.client.address}", self._open, self.client.read_scan,
                                    self.client.close, (DeviceGone, HokuyoError, OSError),
                                    backoff_initial_s=self.params.backoff_initial_s,
@@ -127,6 +133,11 @@ class HokuyoNode(MlsNode):
             if now - raw.host_rx_ns < self.scs_wait_ns and self.stamper.waiting_for_edge(raw):
                 return
             self.pending.popleft()
+            if self.first_scan_ns is None:
+                self.first_scan_ns = raw.host_rx_ns
+            if not self.stamper.edges and raw.host_rx_ns - self.first_scan_ns < self.startup_wait_ns:
+                self.dropped_before_scs += 1        # no edge yet, the bridge may still be locking
+                continue
             if now - raw.host_rx_ns >= self.scs_wait_ns and self.stamper.waiting_for_edge(raw):
                 self.held += 1
             t_ns, _mode = self.stamper.stamp(raw)
@@ -142,7 +153,8 @@ class HokuyoNode(MlsNode):
             message = f"streaming from {self.client.address}" if self.rate.count else message + ", no scan yet"
         mode = self.stamper.mode
         s_values = {"device": self.client.address, **self.stamper.diagnostics(),
-                    "scs_messages_bad": str(self.scs_bad), "scs_wait_expired": str(self.held)}
+                    "scs_messages_bad": str(self.scs_bad), "scs_wait_expired": str(self.held),
+                    "dropped_before_first_scs": str(self.dropped_before_scs)}
         if mode == MODE_SCS:
             s_level, s_msg = DIAG_OK, "stamp mode scs (GPS time base from the SCS edges)"
         elif mode == MODE_HOST_TIMER:
