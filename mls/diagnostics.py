@@ -48,7 +48,3 @@ class RateMeter:
         if self.expected is not None:
             out[f"{prefix}expected_hz"] = f"{self.expected:.2f}"
         return out
-
-
-def worst(levels) -> int:
-    return max(levels, default=DIAG_OK)

@@ -635,18 +635,3 @@ def run(args: argparse.Namespace) -> int:
           f"faults: {st.faults.bad_checksum} bad checksum, {st.faults.truncated} truncated, {st.faults.garbage} garbage",
           flush=True)
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m mls_sim.emulators.gnss ...`` (the same as ``mls emulate gnss ...``)."""
-    parser = argparse.ArgumentParser(prog="mls emulate gnss")
-    add_arguments(parser)
-    try:
-        return run(parser.parse_args(argv))
-    except MlsError as exc:
-        print(f"mls emulate gnss: {exc}", flush=True)
-        return 2
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

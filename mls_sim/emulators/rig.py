@@ -628,19 +628,3 @@ def run(args: argparse.Namespace) -> int:
                 signal.signal(sig, h)
     print("RIG DONE " + " ".join(f"{k}={v}" for k, v in rig.counts().items()), flush=True)
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m mls_sim.emulators.rig ...`` (the same as ``mls emulate rig ...``)."""
-    parser = argparse.ArgumentParser(prog="mls emulate rig", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_arguments(parser)
-    try:
-        return run(parser.parse_args(argv))
-    except MlsError as exc:
-        print(f"mls emulate rig: {exc}", flush=True)
-        return 2
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

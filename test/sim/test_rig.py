@@ -196,7 +196,7 @@ class _Readers:
 def test_rig_plays_the_bag_through_the_driver_cores(tiny_bag, tmp_path):
     bag, system = tiny_bag
     cfg = parse_system(system.read_text(), str(system))
-    cmd = [sys.executable, "-m", "mls_sim.emulators.rig", "--bag", str(bag), "--system", str(system),
+    cmd = [sys.executable, "-m", "mls", "emulate", "rig", "--bag", str(bag), "--system", str(system),
            "--hokuyo-port", "0", "--gnss-format", "all", "--bridge-link", str(tmp_path / "bridge0"),
            "--gnss-link", str(tmp_path / "gnss0")]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -422,22 +422,24 @@ def test_gnss_positions_at_fix_receive_and_baselines_at_baseline_receive(tiny_ba
 
 
 def _run_rig(args, timeout=20):
-    return subprocess.run([sys.executable, "-m", "mls_sim.emulators.rig", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "mls", "emulate", "rig", *args], capture_output=True, text=True,
                           timeout=timeout, cwd=Path(__file__).resolve().parents[2])
 
 
 def test_rig_user_errors_are_one_line(tiny_bag, tmp_path):
     r = _run_rig(["--bag", str(tmp_path / "nope")])
-    assert r.returncode == 2 and "nope" in r.stdout and "Traceback" not in r.stderr
+    assert r.returncode == 2 and "nope" in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
     r = _run_rig(["--bag", str(tiny_bag[0]), "--start-offset", "999", "--hokuyo-port", "0"])
-    assert r.returncode == 2 and "--start-offset" in r.stdout and "Traceback" not in r.stderr
+    assert r.returncode == 2 and "--start-offset" in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
 
 
 def test_rig_stops_cleanly_on_sigterm(tiny_bag, tmp_path):
     import signal
 
     link = tmp_path / "gnss0"
-    proc = subprocess.Popen([sys.executable, "-m", "mls_sim.emulators.rig", "--bag", str(tiny_bag[0]),
+    proc = subprocess.Popen([sys.executable, "-m", "mls", "emulate", "rig", "--bag", str(tiny_bag[0]),
                              "--hokuyo-port", "0", "--gnss-link", str(link), "--start-offset", "3",
                              "--lead-in", "0.3"],
                             stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parents[2])

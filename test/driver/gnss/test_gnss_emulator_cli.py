@@ -87,7 +87,7 @@ def test_emulator_as_a_separate_process_feeds_the_driver(tmp_path):
     import subprocess
     import sys
     link = tmp_path / "gnss0"
-    proc = subprocess.Popen([sys.executable, "-m", "mls_sim.emulators.gnss", "--format", "nmea", "--rate", "20",
+    proc = subprocess.Popen([sys.executable, "-m", "mls", "emulate", "gnss", "--format", "nmea", "--rate", "20",
                              "--duration", "3", "--link", str(link)], stdout=subprocess.PIPE, text=True)
     try:
         line = proc.stdout.readline()

@@ -21,7 +21,7 @@ TOPICS = ["/gnss/fix", "/gnss/baseline", "/gnss/heading", "/gnss/raw", "/diagnos
 
 
 def _emulator(procs, env, link, name):
-    emu = procs(name, "-m", "mls_sim.emulators.gnss", "--format", "all", "--link", str(link), "--lat", str(LAT),
+    emu = procs(name, "-m", "mls", "emulate", "gnss", "--format", "all", "--link", str(link), "--lat", str(LAT),
                 "--lon", str(LON), "--height", str(H), "--radius", "0", "--rate", "10", env=env)
     assert emu.wait_output("GNSS emulator (all) on", 20), emu.text()
     return emu
