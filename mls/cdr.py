@@ -56,14 +56,34 @@ class CdrTemplate:
             buf[:, o:o + 8] = col.view(np.uint8).reshape(n, 8)
         return [row.tobytes() for row in buf]
 
-    def encode_one(self, t_ns: int, values: dict[str, float]) -> bytes:
-        """One message (the live nodes' path: a few µs instead of a full rosbags serialization)."""
+    def encode_values(self, t_ns: int, values: np.ndarray) -> bytes:
+        """One message from the slot values in slot order (float64, shape (len(slots),)): the live
+        nodes' path, a few µs. Slots that lie next to each other in the message are written as one
+        block, so a pose with its covariance is two copies."""
         buf = bytearray(self._raw_bytes)
         sec, nsec = divmod(int(t_ns), 1_000_000_000)
         struct.pack_into("<iI", buf, self.stamp_off, sec, nsec)
-        for name, o in self.off.items():
-            struct.pack_into("<d", buf, o, float(values[name]))
+        raw = np.ascontiguousarray(values, "<f8").tobytes()
+        if len(raw) != 8 * len(self.slots):
+            raise ValueError(f"CDR template {self.msgtype}: {len(raw) // 8} values for {len(self.slots)} slots")
+        for off, b0, b1 in self._runs:
+            buf[off:off + b1 - b0] = raw[b0:b1]
         return bytes(buf)
+
+    @property
+    def _runs(self) -> list[tuple[int, int, int]]:
+        """(message byte offset, value byte start, value byte end) of each block of consecutive slots."""
+        r = getattr(self, "_r", None)
+        if r is None:
+            r = []
+            for k, name in enumerate(self.slots):
+                o = self.off[name]
+                if r and r[-1][0] + (r[-1][2] - r[-1][1]) == o and r[-1][2] == 8 * k:
+                    r[-1] = (r[-1][0], r[-1][1], 8 * k + 8)
+                else:
+                    r.append((o, 8 * k, 8 * k + 8))
+            self._r = r
+        return r
 
     @property
     def _raw_bytes(self) -> bytes:

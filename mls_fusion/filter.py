@@ -13,7 +13,9 @@ Usage (live node or offline replay, both in arrival order)::
     for out in f.poll_outputs(): ...               # FusionOutput on the grid (multiples of 10 ms)
 
 Stamps are int ns of the time base. Frames: n = ENU at the current position, b = base_link (FLU).
-Each add_* processes immediately, so a replay of the same calls gives the same outputs exactly.
+Measurements are queued at their epochs and IMU samples buffered; the filter integrates up to the
+newest sample whenever a grid output falls due (so at 100 Hz whatever the IMU rate). The result does
+not depend on how the calls are split, so a replay of the same calls gives the same outputs exactly.
 Bad inputs (NaN, time going backwards, duplicates, out-of-range values, impossible covariances,
 measurements older than ``history_s``) are dropped and counted in :attr:`FusionFilter.counters`.
 """
@@ -21,8 +23,6 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass
-
 import numpy as np
 from scipy.spatial.transform import Rotation
 from scipy.special import chdtri
@@ -31,7 +31,7 @@ from mls.earth import MapOrigin, radii
 from mls.errors import MlsError
 from mls_fusion import kernels as K
 from mls_fusion import models as M
-from mls_fusion.output import map_position
+from mls_fusion.output import origin_frame
 from mls_fusion.params import FusionParams
 from mls_fusion.state import make_state
 
@@ -44,24 +44,35 @@ class FusionError(MlsError):
     """The filter was used wrongly (e.g. initialized twice, or output asked before it started)."""
 
 
-@dataclass
 class FusionOutput:
-    """One pose on the output grid. Position of base_link (geodetic and, with an origin, map ENU),
-    velocity in ENU (n) [m/s], attitude R_b^n as a quaternion (x, y, z, w), covariances [m^2] of
-    the ENU position and [rad^2] of the n-frame attitude error (R_true = Exp(dtheta) R_est)."""
+    """One pose on the output grid, a view of one output row (layout: mls_fusion.kernels O_*).
 
-    t_ns: int
-    lat_deg: float
-    lon_deg: float
-    h_m: float
-    vel_enu: np.ndarray
-    quat_bn_xyzw: np.ndarray
-    cov_pos: np.ndarray
-    cov_att: np.ndarray
-    gyro_bias: np.ndarray
-    accel_bias: np.ndarray
-    pos_map: np.ndarray | None = None
-    quat_bmap_xyzw: np.ndarray | None = None
+    Position of base_link (geodetic and, with an origin, map ENU), velocity in ENU (n) [m/s] and in
+    base_link, attitude R_b^n and R_b^map as quaternions (x, y, z, w), covariances [m^2] of the ENU
+    position and [rad^2] of the n-frame attitude error (R_true = Exp(dtheta) R_est), the 6x6 pose
+    covariance of /odometry (position ENU, attitude error in map axes), biases."""
+
+    __slots__ = ("t_ns", "row", "has_map")
+
+    def __init__(self, t_ns: int, row: np.ndarray, has_map: bool) -> None:
+        self.t_ns = t_ns
+        self.row = row
+        self.has_map = has_map
+
+    lat_deg = property(lambda self: float(self.row[K.O_LAT]))
+    lon_deg = property(lambda self: float(self.row[K.O_LON]))
+    h_m = property(lambda self: float(self.row[K.O_H]))
+    vel_enu = property(lambda self: self.row[K.O_VEL])
+    quat_bn_xyzw = property(lambda self: self.row[K.O_QBN])
+    vel_body = property(lambda self: self.row[K.O_VBODY])
+    rate_body = property(lambda self: self.row[K.O_WBODY])
+    cov_pos = property(lambda self: self.row[K.O_COVPOS].reshape(3, 3))
+    cov_att = property(lambda self: self.row[K.O_COVATT].reshape(3, 3))
+    gyro_bias = property(lambda self: self.row[K.O_BG])
+    accel_bias = property(lambda self: self.row[K.O_BA])
+    pos_map = property(lambda self: self.row[K.O_POS] if self.has_map else None)
+    quat_bmap_xyzw = property(lambda self: self.row[K.O_QBMAP] if self.has_map else None)
+    cov_pose_map = property(lambda self: self.row[K.O_COV6].reshape(6, 6) if self.has_map else None)
 
     @property
     def rpy_deg(self) -> np.ndarray:
@@ -279,6 +290,31 @@ class FusionFilter:
         return ok
 
     def _push_imu(self, t: int, g: np.ndarray, a: np.ndarray, rates: bool) -> bool:
+        last = self._t_imu_last
+        if rates and last is not None and self._dt_nom is not None and 0 < t - last <= self.p.max_gap_ns \
+                and g.shape == (3,) and a.shape == (3,):
+            # the common case in one pass (the same arithmetic as below); comparisons with NaN are false
+            mr, ma = self.p.max_rate, self.p.max_accel
+            g0, g1, g2 = g.tolist()
+            a0, a1, a2 = a.tolist()
+            if -mr <= g0 <= mr and -mr <= g1 <= mr and -mr <= g2 <= mr and \
+                    -ma <= a0 <= ma and -ma <= a1 <= ma and -ma <= a2 <= ma:
+                dt = t - last
+                buf = self._imu
+                buf.reserve(1)
+                i = buf.n
+                arr = buf.arr
+                arr["t"][i] = t
+                arr["dt"][i] = dt
+                arr["dth"][i] = g * (dt * 1e-9)
+                arr["dv"][i] = a * (dt * 1e-9)
+                buf.n += 1
+                self._dt_nom = dt
+                self._last_rate = (g.copy(), a.copy())
+                self._t_imu_last = t
+                self.last_input_ns["imu"] = t
+                self.counters["imu_used"] = self.counters.get("imu_used", 0) + 1
+                return True
         if g.shape != (3,) or a.shape != (3,) or not (np.isfinite(g).all() and np.isfinite(a).all()):
             self._count("imu_rejected_nan")
             return False
@@ -342,6 +378,8 @@ class FusionFilter:
             if not self.initialized:
                 self._trim_preinit()
                 return
+        if not self.output_due(self._t_imu_last + self.p.imu_latency_ns):
+            return   # no grid output due yet: integrate with the next (the result does not depend on the split)
         self._process()
         self._emit()
         self._trim()
@@ -856,20 +894,13 @@ class FusionFilter:
         return None
 
     def _to_output(self, t: int, x: np.ndarray, P9: np.ndarray) -> FusionOutput:
-        lat, lon, h = math.degrees(x[0]), math.degrees(x[1]), float(x[2])
-        q = np.r_[x[7:10], x[6]]
-        out = FusionOutput(t, lat, lon, h, x[3:6].copy(), q, P9[0:3, 0:3].copy(), P9[6:9, 6:9].copy(),
-                           x[10:13].copy(), x[13:16].copy())
-        if self.origin is not None:
-            if self._orig_cache is None:
-                o = self.origin
-                self._orig_cache = (_ecef(math.radians(o.lat_deg), math.radians(o.lon_deg), o.h_m),
-                                    _r_ne(math.radians(o.lat_deg), math.radians(o.lon_deg)))
-            e0, r0 = self._orig_cache
-            rne = _r_ne(x[0], x[1])
-            out.pos_map = map_position(self.origin, x[None, :])[0]
-            out.quat_bmap_xyzw = _quat_xyzw(r0.T @ rne @ _dcm(x))
-        return out
+        if self._orig_cache is None or self._orig_cache[0] is not self.origin:
+            self._orig_cache = (self.origin,) + (origin_frame(self.origin) if self.origin is not None
+                                                 else (np.zeros(3), np.eye(3)))
+        _, e0, r0 = self._orig_cache
+        row = np.empty(K.NOUT)
+        K.output_row(x, P9, self._last_rate[0], e0, r0, self.origin is not None, row)
+        return FusionOutput(t, row, self.origin is not None)
 
     def forward_records(self):
         """(t_ns (N,), x (N, 22), P9 (N, 9, 9)) of every output published so far."""
@@ -930,6 +961,15 @@ class FusionFilter:
                 self.rts_phi.append(a["phi"][i].copy())
                 self.rts_dxu.append(a["dxu"][i].copy())
 
+    def output_due(self, t_imu_ns: int) -> bool:
+        """Whether an IMU sample stamped t_imu_ns (as given to add_imu) would make a grid output due
+        (or the filter is not running yet, when every input may start it). Before that, the other
+        inputs can wait: the filter applies them when it integrates, so holding them back until then
+        changes no output (mls_fusion.live.InputBatcher)."""
+        if not self.initialized:
+            return True
+        return int(t_imu_ns) - self.p.imu_latency_ns - self.p.output_lag_ns >= self._emitted_to + self.grid
+
     def mag_would_skip(self, t_ns: int) -> bool:
         """Whether add_mag(t_ns) would only be rate-limited (it then does not touch the IMU path)."""
         return (self.initialized and self._last_mag_used is not None
@@ -943,42 +983,3 @@ class FusionFilter:
         self._emit()
         self._trim(force=True)
 
-
-def _ecef(lat: float, lon: float, h: float) -> np.ndarray:
-    """Geodetic [rad, rad, m] -> ECEF [m] (WGS84, the closed form pymap3d also uses)."""
-    from mls.earth import A, E2
-
-    s, c = math.sin(lat), math.cos(lat)
-    n = A / math.sqrt(1.0 - E2 * s * s)
-    return np.array([(n + h) * c * math.cos(lon), (n + h) * c * math.sin(lon), (n * (1.0 - E2) + h) * s])
-
-
-def _r_ne(lat: float, lon: float) -> np.ndarray:
-    """R_n^e (columns E, N, U in ECEF), as mls.earth.rot_enu_to_ecef."""
-    sb, cb, sl, cl = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
-    return np.array([[-sl, -sb * cl, cb * cl], [cl, -sb * sl, cb * sl], [0.0, cb, sb]])
-
-
-def _dcm(x: np.ndarray) -> np.ndarray:
-    from mls_fusion.state import dcm_bn
-
-    return dcm_bn(x)
-
-
-def _quat_xyzw(R: np.ndarray) -> np.ndarray:
-    """Rotation matrix -> unit quaternion (x, y, z, w), w >= 0."""
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
-    if tr > 0:
-        s = math.sqrt(tr + 1.0) * 2
-        q = np.array([(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s])
-    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
-        s = math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2
-        q = np.array([0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s])
-    elif R[1, 1] > R[2, 2]:
-        s = math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2
-        q = np.array([(R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s])
-    else:
-        s = math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2
-        q = np.array([(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s, (R[1, 0] - R[0, 1]) / s])
-    q /= np.linalg.norm(q)
-    return -q if q[3] < 0 else q

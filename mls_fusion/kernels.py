@@ -420,3 +420,133 @@ def kf_update(x, P, r, H, R, gate, dx_out):
     dx_out[:] = dx
     apply_dx(x, dx)
     return d2
+
+
+# ------------------------------------------------------------------------------------------ outputs
+#: layout of one output row (:func:`output_row`): the numbers of a published pose, float64
+O_LAT, O_LON, O_H = 0, 1, 2            # geodetic [deg, deg, m] of base_link
+O_VEL = slice(3, 6)                     # v^n [m/s] ENU
+O_QBN = slice(6, 10)                    # R_b^n as (x, y, z, w)
+O_POS = slice(10, 13)                   # map ENU position [m]
+O_QBMAP = slice(13, 17)                 # R_b^map as (x, y, z, w), w >= 0
+O_VBODY = slice(17, 20)                 # velocity in base_link [m/s]
+O_WBODY = slice(20, 23)                 # angular rate of base_link w.r.t. the local level frame, in base_link [rad/s]
+O_COVPOS = slice(23, 32)                # 3x3 ENU position covariance [m^2]
+O_COVATT = slice(32, 41)                # 3x3 n-frame attitude-error covariance [rad^2]
+O_COV6 = slice(41, 77)                  # 6x6 pose covariance: position (ENU), attitude error in map axes
+O_BG = slice(77, 80)                    # gyro bias [rad/s]
+O_BA = slice(80, 83)                    # accel bias [m/s^2]
+NOUT = 83
+
+
+@njit(cache=True)
+def geodetic_ecef(lat, lon, h, out):
+    """Geodetic [rad, rad, m] -> ECEF [m] (WGS84; the closed form of pymap3d.geodetic2ecef)."""
+    s, c = math.sin(lat), math.cos(lat)
+    n = A_WGS / math.sqrt(1.0 - E2_WGS * s * s)
+    out[0] = (n + h) * c * math.cos(lon)
+    out[1] = (n + h) * c * math.sin(lon)
+    out[2] = (n * (1.0 - E2_WGS) + h) * s
+
+
+@njit(cache=True)
+def enu_to_ecef(lat, lon, R):
+    """R_n^e at (lat, lon) [rad]: columns East, North, Up in ECEF (as mls.earth.rot_enu_to_ecef)."""
+    sb, cb, sl, cl = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
+    R[0, 0] = -sl; R[0, 1] = -sb * cl; R[0, 2] = cb * cl
+    R[1, 0] = cl; R[1, 1] = -sb * sl; R[1, 2] = cb * sl
+    R[2, 0] = 0.0; R[2, 1] = cb; R[2, 2] = sb
+
+
+@njit(cache=True)
+def origin_frame(lat, lon, h):
+    """(ECEF [m], R_map^e) of a map origin at geodetic [rad, rad, m]."""
+    e0 = np.empty(3)
+    r0 = np.empty((3, 3))
+    geodetic_ecef(lat, lon, h, e0)
+    enu_to_ecef(lat, lon, r0)
+    return e0, r0
+
+
+@njit(cache=True)
+def map_point(lat, lon, h, e0, r0, out):
+    """Map ENU [m] of a geodetic point [rad, rad, m]: R_map^e^T (ECEF - ECEF of the origin)."""
+    e = np.empty(3)
+    geodetic_ecef(lat, lon, h, e)
+    d0, d1, d2 = e[0] - e0[0], e[1] - e0[1], e[2] - e0[2]
+    for j in range(3):
+        out[j] = r0[0, j] * d0 + r0[1, j] * d1 + r0[2, j] * d2
+
+
+@njit(cache=True)
+def map_points(x, e0, r0, out):
+    """map_point for every nominal state row x[i] (lat, lon, h in x[i, 0:3])."""
+    for i in range(x.shape[0]):
+        map_point(x[i, 0], x[i, 1], x[i, 2], e0, r0, out[i])
+
+
+@njit(cache=True)
+def _dcm_quat_xyzw(R, q):
+    """Rotation matrix -> unit quaternion (x, y, z, w) with w >= 0."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        x, y, z, w = (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2
+        x, y, z, w = 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s
+    elif R[1, 1] > R[2, 2]:
+        s = math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2
+        x, y, z, w = (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s
+    else:
+        s = math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2
+        x, y, z, w = (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s, (R[1, 0] - R[0, 1]) / s
+    nq = math.sqrt(x * x + y * y + z * z + w * w)
+    if w < 0:
+        nq = -nq
+    q[0] = x / nq; q[1] = y / nq; q[2] = z / nq; q[3] = w / nq
+
+
+@njit(cache=True)
+def output_row(x, P9, gyro, e0, r0, has_origin, out):
+    """Everything a published pose needs from a nominal state x (NX) and the 9x9 position/velocity/
+    attitude covariance P9, into out (NOUT, layout O_*). gyro: the last measured rate [rad/s]
+    (base_link), compensated here for bias, scale factor and the earth rate. Without an origin
+    (has_origin false) the map parts are zero."""
+    lat, lon, h = x[0], x[1], x[2]
+    out[O_LAT] = lat * (180.0 / math.pi)
+    out[O_LON] = lon * (180.0 / math.pi)
+    out[O_H] = h
+    for j in range(3):
+        out[3 + j] = x[3 + j]
+        out[77 + j] = x[10 + j]
+        out[80 + j] = x[13 + j]
+    Cbn = np.empty((3, 3))
+    quat_to_dcm(x[6:10], Cbn)
+    out[6] = x[7]; out[7] = x[8]; out[8] = x[9]; out[9] = x[6]
+    for i in range(3):
+        for j in range(3):
+            out[23 + 3 * i + j] = P9[i, j]
+            out[32 + 3 * i + j] = P9[6 + i, 6 + j]
+    # body velocity and rate: v^b = C^T v^n; w_nb^b = (gyro - b) / (1 + s) - C^T w_ie^n
+    wie1, wie2 = OM_WGS * math.cos(lat), OM_WGS * math.sin(lat)
+    for j in range(3):
+        out[17 + j] = Cbn[0, j] * x[3] + Cbn[1, j] * x[4] + Cbn[2, j] * x[5]
+        out[20 + j] = (gyro[j] - x[10 + j]) / (1.0 + x[16 + j]) - (Cbn[1, j] * wie1 + Cbn[2, j] * wie2)
+    for k in range(36):
+        out[41 + k] = 0.0
+    if not has_origin:
+        for k in range(10, 17):
+            out[k] = 0.0
+        return
+    map_point(lat, lon, h, e0, r0, out[10:13])
+    Rne = np.empty((3, 3))
+    enu_to_ecef(lat, lon, Rne)
+    Rmn = r0.T @ Rne                    # R_map<-n
+    Cbm = Rmn @ Cbn
+    _dcm_quat_xyzw(Cbm, out[13:17])
+    Patt = Rmn @ P9[6:9, 6:9] @ Rmn.T
+    for i in range(3):
+        for j in range(3):
+            out[41 + 6 * i + j] = P9[i, j]
+            out[41 + 6 * (3 + i) + 3 + j] = Patt[i, j]

@@ -5,7 +5,10 @@ base_link, R_b^map, on the 10 ms grid of the time base), /fix, /imu/data (the ra
 fused orientation), /tf (odom -> base_link), /tf_static (map -> odom identity unless
 publish_map_to_odom is false, base_link -> gnss, earth -> map) and /diagnostics.
 
-Inputs are processed as they arrive (the lowest latency, outputs evenly spaced). With
+Inputs are processed in arrival order. Their raw bytes are held (mls_fusion.live.InputBatcher)
+until the IMU sample that completes the next output arrives, then decoded and processed in one go:
+the same outputs at the same moment, with one burst of work per output instead of one per message
+(code right after a wake-up runs several times slower on the shared machines). With
 ``reorder_hold_s`` > 0 they are held that long and processed in the order they were published (the
 DDS source timestamp): messages of different topics then reach the filter in publication order even
 when delivery reorders them, so replaying a bag gives exactly the poses of
@@ -25,14 +28,16 @@ from mls import contract
 from mls import messages as M
 from mls.cdr import CdrTemplate
 from mls.diagnostics import RateMeter
-from mls.earth import OMEGA_IE, MapOrigin
+from mls.earth import MapOrigin
 from mls.ros.base import MlsNode
 from mls.ros.params import Param
 from mls.ros.runtime import BytesPublisher, msg_class, qos_profile, run_node
 from mls.tf import FrameNames, odom_transform, static_transforms
 
+from mls_fusion import kernels as K
 from mls_fusion.filter import FusionFilter, FusionOutput
-from mls_fusion.offline import BASELINE, FIX, IMU, MAG, event_from_cdr
+from mls_fusion.live import InputBatcher
+from mls_fusion.offline import BASELINE, FIX, IMU, MAG, event_from_cdr, feed_event
 from mls_fusion.params import params_from_system
 
 NAME = "fusion"
@@ -63,6 +68,7 @@ class FusionNode(MlsNode):
                                  base_link=self.p["base_frame"], gnss=self.p["gnss_frame"])
         self.origin: MapOrigin | None = self.system.map_origin
         self.filter = FusionFilter(self.params, self.origin, keep_history=False)
+        self.batcher = InputBatcher(self.filter, contract.IMU_RAW.name)
         self.hold_ns = int(self.p["reorder_hold_s"] * 1e9)
         self._heap: list = []
         self._seq = 0
@@ -83,7 +89,7 @@ class FusionNode(MlsNode):
             if self.hold_ns > 0:   # the source timestamp is in the message info
                 cb = (lambda raw, info, t=topic: self._on_raw(t, raw, info))
             else:
-                cb = (lambda raw, t=topic: self._process(t, raw))
+                cb = (lambda raw, t=topic: self._on_input(t, raw))
             self.create_subscription(msg_class(contract.BY_NAME[topic].msgtype), topic, cb, qos_profile(qos_in),
                                      raw=True)
         self.pub_odom = BytesPublisher(self, contract.ODOMETRY)
@@ -97,6 +103,14 @@ class FusionNode(MlsNode):
             self.create_timer(0.005, self._drain)
 
     # -- inputs ------------------------------------------------------------------------------
+    def _on_input(self, topic: str, raw: bytes) -> None:
+        if self.batcher.put(topic, raw):
+            self._flush()
+
+    def _flush(self) -> None:
+        for topic, raw in self.batcher.take():
+            self._process(topic, raw)
+
     def _on_raw(self, topic: str, raw: bytes, info: Any) -> None:
         src = int(info.get("source_timestamp", 0)) if isinstance(info, dict) else 0
         heapq.heappush(self._heap, (src, self._seq, topic, raw))
@@ -116,17 +130,12 @@ class FusionNode(MlsNode):
         self.rates[kind].tick(t_ns)
         if kind == IMU:
             self.last_gyro, self.last_accel, self.last_imu_ns = ev[2], ev[3], t_ns
-            self.filter.add_imu(t_ns, ev[2], ev[3])
+        elif kind == FIX and self.origin is None and self._good_origin_fix(ev):
+            self._set_origin(MapOrigin(ev[2], ev[3], ev[4]))
+        feed_event(self.filter, ev)
+        if kind == IMU:
             for out in self.filter.poll_outputs():
                 self._publish(out)
-        elif kind == FIX:
-            if self.origin is None and self._good_origin_fix(ev):
-                self._set_origin(MapOrigin(ev[2], ev[3], ev[4]))
-            self.filter.add_gnss(t_ns, ev[2], ev[3], ev[4], ev[5])
-        elif kind == BASELINE:
-            self.filter.add_baseline(t_ns, ev[2], ev[3])
-        elif kind == MAG:
-            self.filter.add_mag(t_ns, ev[2])
 
     @staticmethod
     def _good_origin_fix(ev) -> bool:
@@ -136,7 +145,6 @@ class FusionNode(MlsNode):
     def _set_origin(self, origin: MapOrigin) -> None:
         self.origin = origin
         self.filter.origin = origin
-        self.filter._orig_cache = None
         self.get_logger().info(f"map origin from the first RTK fix: {origin.as_dict()}")
         self._send_static()
 
@@ -148,7 +156,8 @@ class FusionNode(MlsNode):
         self.pub_static.publish(M.tf_message(tfs))
 
     def _templates(self) -> None:
-        """CDR templates of the 100 Hz outputs (their bytes equal rosbags' serialization)."""
+        """CDR templates of the 100 Hz outputs (their bytes equal rosbags' serialization) and, per
+        template, where its slot values are in an output row (mls_fusion.kernels O_*)."""
         f = self.frames
         cov = [f"c{i}" for i in range(36)]
         P = ["px", "py", "pz"]
@@ -158,50 +167,44 @@ class FusionNode(MlsNode):
             pose_cov=np.array([v[k] for k in cov]).reshape(6, 6), linear_velocity=[v["vx"], v["vy"], v["vz"]],
             angular_velocity=[v["wx"], v["wy"], v["wz"]]), contract.ODOMETRY.msgtype,
             P + Q + cov + ["vx", "vy", "vz", "wx", "wy", "wz"])
+        self.i_odom = np.r_[_idx(K.O_POS), _idx(K.O_QBMAP), _idx(K.O_COV6), _idx(K.O_VBODY), _idx(K.O_WBODY)]
         self.t_fix = CdrTemplate(lambda t, v: M.nav_sat_fix(
             t, v["lat"], v["lon"], v["h"], np.array([v[f"c{i}"] for i in range(9)]).reshape(3, 3),
             status=M.NAVSAT_STATUS_FIX, cov_type=M.COV_KNOWN, frame_id=f.base_link), contract.FIX.msgtype,
             ["lat", "lon", "h"] + [f"c{i}" for i in range(9)])
+        self.i_fix = np.r_[K.O_LAT, K.O_LON, K.O_H, _idx(K.O_COVPOS)]
         self.t_tf = CdrTemplate(lambda t, v: M.tf_message([odom_transform(t, [v[k] for k in P], [v[k] for k in Q], f)]),
                                 contract.TF.msgtype, P + Q)
+        self.i_tf = np.r_[_idx(K.O_POS), _idx(K.O_QBMAP)]
         self.t_imu = CdrTemplate(lambda t, v: M.imu(
             t, [v["gx"], v["gy"], v["gz"]], [v["ax"], v["ay"], v["az"]], frame_id=f.base_link,
             orientation_xyzw=[v[k] for k in Q], orientation_cov=np.array([v[f"o{i}"] for i in range(9)]).reshape(3, 3)),
             contract.IMU_FUSED.msgtype, Q + [f"o{i}" for i in range(9)] + ["gx", "gy", "gz", "ax", "ay", "az"])
+        att6 = np.arange(36).reshape(6, 6)[3:, 3:].ravel() + K.O_COV6.start   # attitude block of the pose covariance
+        self.i_imu = np.r_[_idx(K.O_QBMAP), att6]
+        self._imu_vals = np.zeros(len(self.t_imu.slots))
 
     def _publish(self, out: FusionOutput) -> None:
-        if out.pos_map is None:
+        """/odometry, /fix, /tf and /imu/data of one output (each a gather from its row and one
+        template fill)."""
+        if not out.has_map:
             return
         self.last_out = out
-        r_bn = quat_to_matrix(out.quat_bn_xyzw)
-        r_bmap = quat_to_matrix(out.quat_bmap_xyzw)
-        r_map_n = r_bmap @ r_bn.T
-        cov6 = np.zeros((6, 6))
-        cov6[:3, :3] = out.cov_pos
-        cov6[3:, 3:] = r_map_n @ out.cov_att @ r_map_n.T
-        v_body = r_bn.T @ out.vel_enu
-        lat = math.radians(out.lat_deg)
-        omega_ie_n = np.array([0.0, math.cos(lat), math.sin(lat)]) * OMEGA_IE
-        w_body = self.last_gyro - out.gyro_bias - r_bn.T @ omega_ie_n
-        p, q = out.pos_map, out.quat_bmap_xyzw
-        pose = {"px": p[0], "py": p[1], "pz": p[2], "qx": q[0], "qy": q[1], "qz": q[2], "qw": q[3]}
-        vals = dict(pose)
-        vals.update({f"c{i}": c for i, c in enumerate(cov6.ravel())})
-        vals.update(vx=v_body[0], vy=v_body[1], vz=v_body[2], wx=w_body[0], wy=w_body[1], wz=w_body[2])
-        self.pub_odom.publish(self.t_odom.encode_one(out.t_ns, vals))
-        fix = {"lat": out.lat_deg, "lon": out.lon_deg, "h": out.h_m}
-        fix.update({f"c{i}": c for i, c in enumerate(np.asarray(out.cov_pos).ravel())})
-        self.pub_fix.publish(self.t_fix.encode_one(out.t_ns, fix))
+        row, t = out.row, out.t_ns
+        self.pub_odom.publish(self.t_odom.encode_values(t, row[self.i_odom]))
+        self.pub_fix.publish(self.t_fix.encode_values(t, row[self.i_fix]))
         if self.pub_tf is not None:
-            self.pub_tf.publish(self.t_tf.encode_one(out.t_ns, pose))
-        g, a = self.last_gyro, self.last_accel
-        imu = {"qx": q[0], "qy": q[1], "qz": q[2], "qw": q[3], "gx": g[0], "gy": g[1], "gz": g[2],
-               "ax": a[0], "ay": a[1], "az": a[2]}
-        imu.update({f"o{i}": c for i, c in enumerate(cov6[3:, 3:].ravel())})
-        self.pub_imu.publish(self.t_imu.encode_one(self.last_imu_ns, imu))
+            self.pub_tf.publish(self.t_tf.encode_values(t, row[self.i_tf]))
+        v = self._imu_vals
+        n = len(self.i_imu)
+        v[:n] = row[self.i_imu]
+        v[n:n + 3] = self.last_gyro
+        v[n + 3:] = self.last_accel
+        self.pub_imu.publish(self.t_imu.encode_values(self.last_imu_ns, v))
         self.published += 1
 
     def diagnostics(self):
+        self._flush()
         stats = self.filter.statistics()
         state = "running" if self.filter.initialized else "initializing"
         vals = {"state": state, "published": self.published, "pending": len(self._heap)}
@@ -224,12 +227,8 @@ class FusionNode(MlsNode):
         return [("ekf", level, msg, "", vals)]
 
 
-def quat_to_matrix(q) -> np.ndarray:
-    """Rotation matrix of a unit quaternion (x, y, z, w)."""
-    x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+def _idx(sl: slice) -> np.ndarray:
+    return np.arange(sl.start, sl.stop)
 
 
 def warm_up(params) -> None:

@@ -65,6 +65,20 @@ class FusionResult:
 IMU, MAG, FIX, BASELINE = "imu", "mag", "gnss", "baseline"
 
 
+def feed_event(f: FusionFilter, ev: tuple) -> bool:
+    """Hand one event (kind, t_ns, *values) to the filter; returns whether it was used."""
+    kind = ev[0]
+    if kind == IMU:
+        return f.add_imu(ev[1], ev[2], ev[3])
+    if kind == FIX:
+        return f.add_gnss(ev[1], ev[2], ev[3], ev[4], ev[5])
+    if kind == BASELINE:
+        return f.add_baseline(ev[1], ev[2], ev[3])
+    if kind == MAG:
+        return f.add_mag(ev[1], ev[2])
+    raise ValueError(f"unknown event kind {kind!r}")
+
+
 def run_events(events: Iterable[tuple], params: FusionParams, origin: MapOrigin, forward_only: bool = False,
                truth: Trajectory | None = None, progress: Progress | None = None) -> FusionResult:
     """Events in arrival order: (kind, t_ns, *values) with kind imu (gyro, accel), mag (field),
@@ -93,12 +107,7 @@ def run_events(events: Iterable[tuple], params: FusionParams, origin: MapOrigin,
             f.add_mag(ev[1], ev[2])            # rate-limited: independent of the pending IMU batch
             continue
         flush()
-        if kind == FIX:
-            f.add_gnss(ev[1], ev[2], ev[3], ev[4], ev[5])
-        elif kind == BASELINE:
-            f.add_baseline(ev[1], ev[2], ev[3])
-        elif kind == MAG:
-            f.add_mag(ev[1], ev[2])
+        feed_event(f, ev)
         f.discard_outputs()
         if progress is not None and n % 2000 == 0:
             progress.update(ev[1] * 1e-9)
@@ -132,13 +141,31 @@ _IMU_TAIL = struct.Struct("<4d9d3d9d3d9d")
 
 def imu_from_cdr(raw: bytes) -> tuple[int, np.ndarray, np.ndarray]:
     """sensor_msgs/Imu CDR (little endian) -> (stamp ns, gyro, accel) without a full decode."""
+    off = _payload_offset(raw)
+    if len(raw) < off + _IMU_TAIL.size:
+        raise ValueError("truncated sensor_msgs/Imu")
+    sec, nsec = struct.unpack_from("<iI", raw, 4)
+    # orientation (4) and its covariance (9), then the rate, its covariance (9), the specific force
+    return (sec * 1_000_000_000 + nsec, np.array(_VEC3.unpack_from(raw, off + 13 * 8)),
+            np.array(_VEC3.unpack_from(raw, off + 25 * 8)))
+
+
+_VEC3 = struct.Struct("<3d")
+
+
+def _payload_offset(raw: bytes) -> int:
+    """Byte offset of the first float64 after a std_msgs/Header in little-endian CDR."""
     if len(raw) < 16 or raw[1] != 1:
         raise ValueError("not little-endian CDR")
-    sec, nsec, slen = struct.unpack_from("<iII", raw, 4)
-    off = 4 + 12 + slen
-    off = 4 + ((off - 4 + 7) // 8) * 8
-    v = _IMU_TAIL.unpack_from(raw, off)
-    return sec * 1_000_000_000 + nsec, np.array(v[13:16]), np.array(v[25:28])
+    slen = struct.unpack_from("<I", raw, 12)[0]
+    return 4 + ((12 + slen + 7) // 8) * 8
+
+
+def mag_from_cdr(raw: bytes) -> tuple[int, np.ndarray]:
+    """sensor_msgs/MagneticField CDR (little endian) -> (stamp ns, field [T]) without a full decode."""
+    off = _payload_offset(raw)
+    sec, nsec = struct.unpack_from("<iI", raw, 4)
+    return sec * 1_000_000_000 + nsec, np.array(_VEC3.unpack_from(raw, off))
 
 
 def _cov3(c) -> np.ndarray | None:
@@ -161,9 +188,13 @@ def event_from_cdr(topic: str, raw: bytes, counts_bad: dict) -> tuple | None:
                 a = np.array([m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z])
             return (IMU, t, g, a)
         if topic == contract.IMU_MAG.name:
-            m = deserialize(raw, contract.IMU_MAG.msgtype)
-            f = m.magnetic_field
-            return (MAG, stamp_ns(m), np.array([f.x, f.y, f.z]))
+            try:
+                t, field_t = mag_from_cdr(raw)
+            except (ValueError, struct.error):
+                m = deserialize(raw, contract.IMU_MAG.msgtype)
+                f = m.magnetic_field
+                t, field_t = stamp_ns(m), np.array([f.x, f.y, f.z])
+            return (MAG, t, field_t)
         if topic == contract.GNSS_FIX.name:
             m = deserialize(raw, contract.GNSS_FIX.msgtype)
             if m.status.status < 0:

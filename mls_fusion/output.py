@@ -1,20 +1,35 @@
-"""Filter records (t_ns, nominal state x, covariance P) -> mls.trajectory.Trajectory."""
+"""Filter records (t_ns, nominal state x, covariance P) -> map positions and mls.trajectory.Trajectory.
+
+Map positions of the filter's states come from one compiled kernel (mls_fusion.kernels.map_point),
+which the live outputs (kernels.output_row, one pose per call) and the offline trajectories (all
+rows at once) both run: through ECEF the round-off is a few nm, so two different code paths would
+not give the same poses to 1 nm. The kernel is the closed form of pymap3d's geodetic2ecef (a test
+holds them together); pymap3d itself costs ~40 µs per call on one point, too much at 100 Hz.
+"""
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from mls.earth import MapOrigin
 from mls.trajectory import Trajectory
+from mls_fusion import kernels as K
 from mls_fusion.state import att_bn
 
 
-def map_position(origin: MapOrigin, x: np.ndarray) -> np.ndarray:
-    """Map ENU positions [m] of nominal states x (N, NX) (lat, lon [rad], h [m] in x[:, 0:3]).
+def origin_frame(origin: MapOrigin) -> tuple[np.ndarray, np.ndarray]:
+    """(ECEF [m] of the origin, R_map^e) as the kernels compute them."""
+    return K.origin_frame(math.radians(origin.lat_deg), math.radians(origin.lon_deg), float(origin.h_m))
 
-    The one conversion both the live outputs and the offline trajectories use: through ECEF the
-    round-off is a few nm, so two different code paths would not agree to 1 nm."""
-    x = np.atleast_2d(np.asarray(x, float))
-    return origin.geodetic_to_map(np.degrees(x[:, 0]), np.degrees(x[:, 1]), x[:, 2])
+
+def map_position(origin: MapOrigin, x: np.ndarray) -> np.ndarray:
+    """Map ENU positions [m] of nominal states x (N, NX) (lat, lon [rad], h [m] in x[:, 0:3])."""
+    x = np.ascontiguousarray(np.atleast_2d(np.asarray(x, float)))
+    e0, r0 = origin_frame(origin)
+    out = np.empty((len(x), 3))
+    K.map_points(x, e0, r0, out)
+    return out
 
 
 def records_to_trajectory(t_ns, x, P, origin: MapOrigin, label: str = "") -> Trajectory:

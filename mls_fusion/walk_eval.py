@@ -63,7 +63,7 @@ def main(argv=None) -> int:
     P = np.mean([v[:n] for v in pos], 0)
     A = np.mean([v[:n] for v in att], 0)
     lo, hi = chi2.ppf(0.025, 3 * N) / N, chi2.ppf(0.975, 3 * N) / N
-    print(f"\nforward runs over a target: " + ", ".join(f"{c} {fails[c]}/{N}" for c in cols))
+    print("\nforward runs over a target: " + ", ".join(f"{c} {fails[c]}/{N}" for c in cols))
     print(f"consistency over N = {N} runs, {n} epochs, interval [{lo:.3f}, {hi:.3f}]: "
           f"position {100 * np.mean((P >= lo) & (P <= hi)):.1f} % inside (mean {P.mean():.2f}), "
           f"attitude {100 * np.mean((A >= lo) & (A <= hi)):.1f} % inside (mean {A.mean():.2f}); required >= 90 %")

@@ -1,11 +1,11 @@
-"""Offline helpers: the fast /imu/data_raw decoder and the named errors of run_bag."""
+"""Offline helpers: the fast /imu/data_raw and /imu/mag decoders and the named errors of run_bag."""
 import numpy as np
 import pytest
 
 from mls import contract
 from mls import messages as msgs
 from mls.bags import BagWriter, serialize
-from mls_fusion.offline import FusionRunError, imu_from_cdr, run_bag
+from mls_fusion.offline import FusionRunError, event_from_cdr, imu_from_cdr, mag_from_cdr, run_bag
 
 
 @pytest.mark.parametrize("frame", ["base_link", "", "a_much_longer_frame_name_x"])
@@ -14,6 +14,22 @@ def test_imu_cdr_fast_path_matches_the_typestore(frame):
     t, g, a = imu_from_cdr(serialize(m, contract.IMU_RAW.msgtype))
     assert t == 1_781_234_567_890_123_456
     assert np.array_equal(g, [0.1, -0.2, 0.3]) and np.array_equal(a, [1.5, -2.5, 9.8])
+
+
+@pytest.mark.parametrize("frame", ["imu", "", "a_much_longer_frame_name_xyz"])
+def test_mag_cdr_fast_path_matches_the_typestore(frame):
+    m = msgs.magnetic_field(1_781_234_567_890_123_456, (2.1e-5, -3.5e-6, -4.2e-5), (1e-14, 1e-14, 1e-14),
+                            frame_id=frame)
+    t, f = mag_from_cdr(serialize(m, contract.IMU_MAG.msgtype))
+    assert t == 1_781_234_567_890_123_456 and np.array_equal(f, [2.1e-5, -3.5e-6, -4.2e-5])
+
+
+def test_truncated_or_big_endian_inputs_are_counted_not_raised():
+    raw = serialize(msgs.imu(5, (0.1, 0.2, 0.3), (0, 0, 9.8)), contract.IMU_RAW.msgtype)
+    bad: dict = {}
+    assert event_from_cdr(contract.IMU_RAW.name, raw[:60], bad) is None
+    assert event_from_cdr(contract.IMU_MAG.name, b"\x00\x00\x00\x00" + raw[4:20], bad) is None
+    assert bad == {f"{contract.IMU_RAW.name}_undecodable": 1, f"{contract.IMU_MAG.name}_undecodable": 1}
 
 
 def test_run_bag_without_system_names_what_is_missing(tmp_path):

@@ -58,7 +58,8 @@ def test_bad_measurements_are_counted_and_dropped():
     assert not f.add_mag(t - 50_000_000, [np.nan, 0, 0])
     # an outlier is gated
     assert f.add_gnss(t - 50_000_000, LAT_DEG + 1e-4, LON_DEG, H_M + 0.5, np.eye(3) * 1e-4)
-    assert f.add_imu(t + 5_000_000, [0, 0, 0], [0, 0, 9.81])   # late fixes are applied with the next IMU data
+    # late fixes are applied at the next output epoch (an IMU sample reaching the next 10 ms grid point)
+    assert f.add_imu(t + 5_000_000, [0, 0, 0], [0, 0, 9.81]) and f.add_imu(t + 10_000_000, [0, 0, 0], [0, 0, 9.81])
     c = f.counters
     assert c["gnss_rejected_nan"] == 1 and c["gnss_rejected_cov"] == 4
     assert c["gnss_rejected_duplicate"] == 1 and c["gnss_rejected_backwards"] == 1

@@ -33,6 +33,21 @@ def test_cdr_template_bytes_equal_rosbags():
         assert got[i] == ref
 
 
+def test_cdr_template_encode_values_equals_rosbags():
+    """The live nodes' one-message path: slot blocks (gx..gz next to each other, ax and az apart)."""
+    tpl = CdrTemplate(lambda t, v: M.imu(t, (v["gx"], v["gy"], v["gz"]), (v["ax"], 0.5, v["az"])),
+                      contract.IMU_RAW.msgtype, ["gx", "gy", "gz", "ax", "az"])
+    assert len(tpl._runs) == 3
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        t = int(1_780_308_000_000_000_000 + rng.integers(0, 10**12))
+        v = rng.standard_normal(5)
+        ref = serialize(M.imu(t, v[:3], (v[3], 0.5, v[4])), contract.IMU_RAW.msgtype)
+        assert tpl.encode_values(t, v) == ref
+    with pytest.raises(ValueError, match="4 values for 5 slots"):
+        tpl.encode_values(0, np.zeros(4))
+
+
 def test_gnss_antenna_and_compass_baseline_noise_free():
     sc = make({"walk": WALK})
     st = sensor_streams(sc, noise=False)
