@@ -1,8 +1,13 @@
 """Live fusion and georef nodes at 1x real time: grid stamps, CPU, publish jitter and cloud latency.
 
 A simulated bag is replayed (1x) into the fusion and georef nodes, each its own process; this
-process subscribes /odometry, /scan and /points, and a plain 100 Hz sleep loop runs beside them as
-the control (the machines here are shared, so jitter is judged against it in the same run).
+process subscribes /odometry, /imu/data_raw, /scan and /points (raw: it only reads stamps), and a
+plain 100 Hz sleep loop runs beside them as the control (the machines here are shared, so jitter is
+judged against it in the same run).
+The publish interval is taken from the DDS source timestamp of each /odometry sample, which the
+writer sets when the node publishes it: that is the node's own timing. The interval at which the
+samples reach this process adds this process's delivery and executor jitter, and is printed beside
+it, as is the replay's /imu/data_raw publish interval (what drives the node).
 Prints, with the issue's limits:
   fusion: every /odometry stamp on the 10 ms grid; CPU % of one core (<= 15 %); p99 of the
           /odometry publish interval minus the sleep loop's p99 (<= 1 ms)
@@ -15,6 +20,7 @@ from __future__ import annotations
 import argparse
 import os
 import signal
+import struct
 import subprocess
 import sys
 import tempfile
@@ -24,7 +30,6 @@ from pathlib import Path
 
 import numpy as np
 import psutil
-import yaml
 
 
 def sleep_loop(stop: threading.Event, out: list) -> None:
@@ -36,6 +41,18 @@ def sleep_loop(stop: threading.Event, out: list) -> None:
         last = now
 
 
+def header_stamp_ns(raw: bytes) -> int:
+    """Header stamp of a little-endian CDR message whose first field is std_msgs/Header."""
+    sec, nsec = struct.unpack_from("<iI", raw, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def steady_p99(times_ms: np.ndarray) -> float:
+    """p99 of the intervals between successive times [ms], after the first 5 % (start-up)."""
+    d = np.diff(times_ms)
+    return float(np.percentile(d[int(len(d) * 0.05):], 99))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=40.0)
@@ -45,7 +62,6 @@ def main() -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
     from mls import contract
-    from mls import messages as M
     from mls.bags import open_bag
     from mls_sim.simulate import simulate
 
@@ -65,14 +81,25 @@ def main() -> int:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from mls.ros.runtime import subscribe
+    from mls.ros.runtime import msg_class, qos_profile
 
     rclpy.init()
     node = rclpy.create_node("bench_live")
-    odom_rx, scan_rx, points_rx, odom_stamps = [], {}, {}, []
-    subscribe(node, contract.ODOMETRY, lambda m: (odom_rx.append(time.monotonic()), odom_stamps.append(M.stamp_ns(m))))
-    subscribe(node, contract.SCAN, lambda m: scan_rx.setdefault(M.stamp_ns(m), time.monotonic()))
-    subscribe(node, contract.POINTS, lambda m: points_rx.setdefault(M.stamp_ns(m), time.monotonic()))
+    odom_rx, scan_rx, points_rx, odom_stamps, odom_src, imu_src = [], {}, {}, [], [], []
+
+    def raw_sub(topic, cb):
+        node.create_subscription(msg_class(topic.msgtype), topic.name, cb, qos_profile(contract.QOS_SENSOR_SUB),
+                                 raw=True)
+
+    def on_odom(raw, info):
+        odom_rx.append(time.monotonic())
+        odom_stamps.append(header_stamp_ns(raw))
+        odom_src.append(info["source_timestamp"])
+
+    raw_sub(contract.ODOMETRY, on_odom)
+    raw_sub(contract.IMU_RAW, lambda raw, info: imu_src.append(info["source_timestamp"]))
+    raw_sub(contract.SCAN, lambda raw: scan_rx.setdefault(header_stamp_ns(raw), time.monotonic()))
+    raw_sub(contract.POINTS, lambda raw: points_rx.setdefault(header_stamp_ns(raw), time.monotonic()))
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     stop = threading.Event()
@@ -108,16 +135,16 @@ def main() -> int:
     ctl_p99 = float(np.percentile(np.array(control) * 1e3, 99))
     stamps = np.array(odom_stamps, np.int64)
     on_grid = bool(np.all(stamps % 10_000_000 == 0)) if len(stamps) else False
-    intervals = np.diff(np.array(odom_rx)) * 1e3
-    steady = intervals[int(len(intervals) * 0.05):]
     cpu = (cpu1.user + cpu1.system - cpu0.user - cpu0.system) / wall * 100
     lat = np.array([(points_rx[t] - scan_rx[t]) * 1e3 for t in points_rx if t in scan_rx])
     dropped = len([t for t in scan_rx if t not in points_rx])
     print(f"control: plain 100 Hz sleep loop, p99 interval {ctl_p99:.2f} ms")
     print(f"fusion:  {len(stamps)} poses, all on the 10 ms grid: {on_grid}")
     print(f"fusion:  CPU {cpu:.1f} % of one core (limit 15 %)")
-    p99 = float(np.percentile(steady, 99))
+    p99 = steady_p99(np.array(odom_src, np.int64) * 1e-6)
     print(f"fusion:  publish interval p99 {p99:.2f} ms, {p99 - ctl_p99:+.2f} ms vs the sleep loop (limit +1 ms)")
+    print(f"         (as delivered to this process p99 {steady_p99(np.array(odom_rx) * 1e3):.2f} ms; the replay's "
+          f"/imu/data_raw publish interval p99 {steady_p99(np.array(imu_src, np.int64) * 1e-6):.2f} ms at 5 ms)")
     if len(lat):
         lp99 = float(np.percentile(lat, 99))
         print(f"georef:  {len(lat)} clouds, latency from scan arrival p50 {np.median(lat):.2f} ms, p99 {lp99:.2f} ms, "
