@@ -8,7 +8,7 @@ import numpy as np
 from mls.config import default_system_path, load_system
 from mls_driver.bridge.pipeline import BridgeGone, BridgeLink, BridgeProcessor
 from mls_driver.hokuyo.client import HokuyoClient, HokuyoParams
-from mls_driver.hokuyo.stamping import MODE_SCS, ScanStamper, build_scan
+from mls_driver.hokuyo.stamping import MODE_HOST_TIMER, MODE_SCS, ScanStamper, build_scan
 from mls_sim.emulators.bridge import BridgeEmulator, BridgeSim
 from mls_sim.emulators.hokuyo import HokuyoEmulator, RotationTiming
 
@@ -64,7 +64,13 @@ def test_scans_stamped_from_scs_over_real_links():
         hok.stop()
         bridge.stop()
         th.join(2)
-    errs = np.abs(np.asarray(errs[5:], float))
-    assert errs.size > 20
-    assert modes[-1] == MODE_SCS and np.percentile(errs, 99) < 50_000
+    errs, modes = np.abs(np.asarray(errs, float)), np.asarray(modes)
+    # until the bridge's first SCS edge after its lock the scans are host-timer stamped (hundreds of
+    # µs off, for as many scans as a loaded machine takes); from the first paired scan on, every scan
+    # is paired, and those are what this test measures
+    first = int(np.argmax(modes == MODE_SCS))
+    assert modes[first] == MODE_SCS and np.all(modes[first:] != MODE_HOST_TIMER), list(modes)
+    paired = errs[modes == MODE_SCS]
+    assert paired.size > 20 and modes[-1] == MODE_SCS
+    assert np.percentile(paired, 99) < 50_000
     assert msg.header.frame_id == "laser" and len(msg.ranges) == 1081
