@@ -545,7 +545,7 @@ def output_row(x, P9, gyro, e0, r0, has_origin, out):
     Rmn = r0.T @ Rne                    # R_map<-n
     Cbm = Rmn @ Cbn
     _dcm_quat_xyzw(Cbm, out[13:17])
-    Patt = Rmn @ P9[6:9, 6:9] @ Rmn.T
+    Patt = Rmn @ np.ascontiguousarray(P9[6:9, 6:9]) @ Rmn.T
     for i in range(3):
         for j in range(3):
             out[41 + 6 * i + j] = P9[i, j]
