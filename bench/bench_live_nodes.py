@@ -32,13 +32,17 @@ import numpy as np
 import psutil
 
 
-def sleep_loop(stop: threading.Event, out: list) -> None:
-    last = time.monotonic()
+def sleep_loop(stop: threading.Event, out: list, cpu: list) -> None:
+    """100 Hz plain sleep loop: its intervals [s] into out; then its CPU share of one core into cpu
+    (almost all of it the cost of waking up, which grows when the host is busy)."""
+    c0, w0 = time.thread_time(), time.monotonic()
+    last = w0
     while not stop.is_set():
         time.sleep(0.01)
         now = time.monotonic()
         out.append(now - last)
         last = now
+    cpu.append((time.thread_time() - c0) / (time.monotonic() - w0) * 100)
 
 
 def header_stamp_ns(raw: bytes) -> int:
@@ -107,8 +111,9 @@ def main() -> int:
     spin.start()
     time.sleep(4.0)   # nodes start, warm up and match
     control: list = []
+    control_cpu: list = []
     stop_loop = threading.Event()
-    loop = threading.Thread(target=sleep_loop, args=(stop_loop, control))
+    loop = threading.Thread(target=sleep_loop, args=(stop_loop, control, control_cpu))
     loop.start()
     cpu0 = psutil.Process(fusion.pid).cpu_times()
     t0 = time.monotonic()
@@ -138,7 +143,8 @@ def main() -> int:
     cpu = (cpu1.user + cpu1.system - cpu0.user - cpu0.system) / wall * 100
     lat = np.array([(points_rx[t] - scan_rx[t]) * 1e3 for t in points_rx if t in scan_rx])
     dropped = len([t for t in scan_rx if t not in points_rx])
-    print(f"control: plain 100 Hz sleep loop, p99 interval {ctl_p99:.2f} ms")
+    print(f"control: plain 100 Hz sleep loop, p99 interval {ctl_p99:.2f} ms, CPU {control_cpu[0]:.2f} % of one core "
+          f"(waking up; it grows when the host is busy)")
     print(f"fusion:  {len(stamps)} poses, all on the 10 ms grid: {on_grid}")
     print(f"fusion:  CPU {cpu:.1f} % of one core (limit 15 %)")
     p99 = steady_p99(np.array(odom_src, np.int64) * 1e-6)
