@@ -11,6 +11,9 @@
 - :mod:`mls_fusion.offline`: :func:`~mls_fusion.offline.run_bag` (forward filter in arrival order,
   then RTS) -> :class:`~mls_fusion.offline.FusionResult`; :mod:`mls_fusion.smoother` the RTS pass;
   :mod:`mls_fusion.evaluation` ``errors_against_truth``.
-- :mod:`mls_fusion.kernels`: the numba strapdown and covariance kernels; :mod:`mls_fusion.models`
+- :mod:`mls_fusion.live`: :class:`~mls_fusion.live.InputBatcher`, how the node holds raw inputs until
+  an output falls due (one burst of work per output); :mod:`mls_fusion.output` map positions and
+  trajectories of filter records.
+- :mod:`mls_fusion.kernels`: the numba strapdown, covariance and output kernels; :mod:`mls_fusion.models`
   the measurement models; :mod:`mls_fusion.kfgins` the adapter for KF-GINS text data.
 """
