@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import os
 import signal
-import struct
 import subprocess
 import sys
 import tempfile
@@ -43,12 +42,6 @@ def sleep_loop(stop: threading.Event, out: list, cpu: list) -> None:
         out.append(now - last)
         last = now
     cpu.append((time.thread_time() - c0) / (time.monotonic() - w0) * 100)
-
-
-def header_stamp_ns(raw: bytes) -> int:
-    """Header stamp of a little-endian CDR message whose first field is std_msgs/Header."""
-    sec, nsec = struct.unpack_from("<iI", raw, 4)
-    return sec * 1_000_000_000 + nsec
 
 
 def steady_p99(times_ms: np.ndarray) -> float:
@@ -85,6 +78,7 @@ def main() -> int:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
+    from mls.cdr import read_header
     from mls.ros.runtime import msg_class, qos_profile
 
     rclpy.init()
@@ -97,13 +91,13 @@ def main() -> int:
 
     def on_odom(raw, info):
         odom_rx.append(time.monotonic())
-        odom_stamps.append(header_stamp_ns(raw))
+        odom_stamps.append(read_header(raw)[0])
         odom_src.append(info["source_timestamp"])
 
     raw_sub(contract.ODOMETRY, on_odom)
     raw_sub(contract.IMU_RAW, lambda raw, info: imu_src.append(info["source_timestamp"]))
-    raw_sub(contract.SCAN, lambda raw: scan_rx.setdefault(header_stamp_ns(raw), time.monotonic()))
-    raw_sub(contract.POINTS, lambda raw: points_rx.setdefault(header_stamp_ns(raw), time.monotonic()))
+    raw_sub(contract.SCAN, lambda raw: scan_rx.setdefault(read_header(raw)[0], time.monotonic()))
+    raw_sub(contract.POINTS, lambda raw: points_rx.setdefault(read_header(raw)[0], time.monotonic()))
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     stop = threading.Event()

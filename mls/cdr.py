@@ -17,6 +17,18 @@ from mls.bags import serialize
 _SEC, _NSEC = 0x1234_5678, 0x1ABC_DEF0
 
 
+_HEADER = struct.Struct("<iII")
+
+
+def read_header(raw: bytes) -> tuple[int, int]:
+    """(stamp ns, byte offset of the first float64 after the header) of a little-endian CDR message
+    whose first field is a std_msgs/Header, without a full decode; ValueError for anything else."""
+    if len(raw) < 16 or raw[1] != 1:
+        raise ValueError("not little-endian CDR")
+    sec, nsec, slen = _HEADER.unpack_from(raw, 4)
+    return sec * 1_000_000_000 + nsec, 4 + ((12 + slen + 7) // 8) * 8
+
+
 def sentinel(k: int) -> float:
     """A float64 unlikely to occur in a message by chance (distinct per slot k)."""
     return (k + 1) * 1.234567890123e-200

@@ -10,11 +10,8 @@ decoding moves. Before the filter has started, and for a malformed IMU message, 
 """
 from __future__ import annotations
 
-import struct
-
+from mls.cdr import read_header
 from mls_fusion.filter import FusionFilter
-
-_STAMP = struct.Struct("<iI")
 
 
 class InputBatcher:
@@ -36,10 +33,11 @@ class InputBatcher:
             return True
         if topic != self.imu_topic:
             return False
-        if len(raw) < 12 or raw[1] != 1:
+        try:
+            t_ns, _ = read_header(raw)
+        except ValueError:
             return True          # not little-endian CDR: let the decoder count it now
-        sec, nsec = _STAMP.unpack_from(raw, 4)
-        return self.filter.output_due(sec * 1_000_000_000 + nsec)
+        return self.filter.output_due(t_ns)
 
     def take(self) -> list[tuple[str, bytes]]:
         held, self._held = self._held, []

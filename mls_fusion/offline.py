@@ -16,6 +16,7 @@ import numpy as np
 
 from mls import contract
 from mls.bags import Bag, BagError, deserialize, open_bag
+from mls.cdr import read_header
 from mls.config import SystemConfig, parse_system
 from mls.earth import MapOrigin
 from mls.errors import MlsError
@@ -141,31 +142,20 @@ _IMU_TAIL = struct.Struct("<4d9d3d9d3d9d")
 
 def imu_from_cdr(raw: bytes) -> tuple[int, np.ndarray, np.ndarray]:
     """sensor_msgs/Imu CDR (little endian) -> (stamp ns, gyro, accel) without a full decode."""
-    off = _payload_offset(raw)
+    t, off = read_header(raw)
     if len(raw) < off + _IMU_TAIL.size:
         raise ValueError("truncated sensor_msgs/Imu")
-    sec, nsec = struct.unpack_from("<iI", raw, 4)
     # orientation (4) and its covariance (9), then the rate, its covariance (9), the specific force
-    return (sec * 1_000_000_000 + nsec, np.array(_VEC3.unpack_from(raw, off + 13 * 8)),
-            np.array(_VEC3.unpack_from(raw, off + 25 * 8)))
+    return t, np.array(_VEC3.unpack_from(raw, off + 13 * 8)), np.array(_VEC3.unpack_from(raw, off + 25 * 8))
 
 
 _VEC3 = struct.Struct("<3d")
 
 
-def _payload_offset(raw: bytes) -> int:
-    """Byte offset of the first float64 after a std_msgs/Header in little-endian CDR."""
-    if len(raw) < 16 or raw[1] != 1:
-        raise ValueError("not little-endian CDR")
-    slen = struct.unpack_from("<I", raw, 12)[0]
-    return 4 + ((12 + slen + 7) // 8) * 8
-
-
 def mag_from_cdr(raw: bytes) -> tuple[int, np.ndarray]:
     """sensor_msgs/MagneticField CDR (little endian) -> (stamp ns, field [T]) without a full decode."""
-    off = _payload_offset(raw)
-    sec, nsec = struct.unpack_from("<iI", raw, 4)
-    return sec * 1_000_000_000 + nsec, np.array(_VEC3.unpack_from(raw, off))
+    t, off = read_header(raw)
+    return t, np.array(_VEC3.unpack_from(raw, off))
 
 
 def _cov3(c) -> np.ndarray | None:
