@@ -300,25 +300,13 @@ class FusionFilter:
             if -mr <= g0 <= mr and -mr <= g1 <= mr and -mr <= g2 <= mr and \
                     -ma <= a0 <= ma and -ma <= a1 <= ma and -ma <= a2 <= ma:
                 dt = t - last
-                buf = self._imu
-                buf.reserve(1)
-                i = buf.n
-                arr = buf.arr
-                arr["t"][i] = t
-                arr["dt"][i] = dt
-                arr["dth"][i] = g * (dt * 1e-9)
-                arr["dv"][i] = a * (dt * 1e-9)
-                buf.n += 1
                 self._dt_nom = dt
-                self._last_rate = (g.copy(), a.copy())
-                self._t_imu_last = t
-                self.last_input_ns["imu"] = t
-                self.counters["imu_used"] = self.counters.get("imu_used", 0) + 1
+                self._write_imu(t, dt, g * (dt * 1e-9), a * (dt * 1e-9))
+                self._imu_used(t, g, a)
                 return True
         if g.shape != (3,) or a.shape != (3,) or not (np.isfinite(g).all() and np.isfinite(a).all()):
             self._count("imu_rejected_nan")
             return False
-        last = self._t_imu_last
         if last is not None and t <= last:
             self._count("imu_rejected_duplicate" if t == last else "imu_rejected_backwards")
             return False
@@ -338,37 +326,40 @@ class FusionFilter:
         if np.abs(gr).max() > self.p.max_rate or np.abs(ar).max() > self.p.max_accel:
             self._count("imu_rejected_range")
             return False
-        buf = self._imu
-        buf.reserve(2)
         if dt > self.p.max_gap_ns and self._dt_nom is not None:
             # bridge the gap with the last rates held, then this sample over its nominal interval
             self._count("imu_gaps")
             gdt = dt - self._dt_nom
             lg, la = self._last_rate
-            i = buf.n
-            buf.arr["t"][i] = last + gdt
-            buf.arr["dt"][i] = gdt
-            buf.arr["dth"][i] = lg * gdt * 1e-9
-            buf.arr["dv"][i] = la * gdt * 1e-9
-            buf.n += 1
+            self._write_imu(last + gdt, gdt, lg * gdt * 1e-9, la * gdt * 1e-9)
             dt = self._dt_nom
         elif self._dt_nom is None or dt <= self.p.max_gap_ns:
             self._dt_nom = dt
-        i = buf.n
-        buf.arr["t"][i] = t
-        buf.arr["dt"][i] = dt
         if rates:
-            buf.arr["dth"][i] = g * (dt * 1e-9)
-            buf.arr["dv"][i] = a * (dt * 1e-9)
+            self._write_imu(t, dt, g * (dt * 1e-9), a * (dt * 1e-9))
         else:
-            buf.arr["dth"][i] = g
-            buf.arr["dv"][i] = a
+            self._write_imu(t, dt, g, a)
+        self._imu_used(t, gr, ar)
+        return True
+
+    def _write_imu(self, t: int, dt: int, dth: np.ndarray, dv: np.ndarray) -> None:
+        """Append one IMU buffer row: end stamp, span [ns] and the increments over it."""
+        buf = self._imu
+        buf.reserve(1)
+        i = buf.n
+        arr = buf.arr
+        arr["t"][i] = t
+        arr["dt"][i] = dt
+        arr["dth"][i] = dth
+        arr["dv"][i] = dv
         buf.n += 1
+
+    def _imu_used(self, t: int, gr: np.ndarray, ar: np.ndarray) -> None:
+        """Bookkeeping of an accepted sample ending at t with mean rates gr [rad/s], ar [m/s^2]."""
         self._last_rate = (gr.copy(), ar.copy())
         self._t_imu_last = t
         self.last_input_ns["imu"] = t
         self._count("imu_used")
-        return True
 
     def _after_imu(self) -> None:
         if self.p.zupt_enabled:
